@@ -1,0 +1,36 @@
+# The two commands a newcomer types: `make run` and `make test`. Both install what is missing.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: run test install browser bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# Debian's chromium drives the browser tests (Playwright cannot download its own browser here).
+browser:
+	@command -v chromium >/dev/null || { $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium; }
+
+run: $(STAMP)
+	$(BIN)/explicable db upgrade
+	$(BIN)/explicable study import --if-empty studies/car studies/delivery
+	$(BIN)/explicable serve
+
+test: $(STAMP) browser
+	$(BIN)/pytest
+
+bench: $(STAMP)
+	$(PY) bench/planner.py
+	$(PY) bench/search.py
+
+clean:
+	rm -rf $(VENV) var tests/artifacts

@@ -1,0 +1,93 @@
+"""The action mapping between M_H and M_R names, and the canonical names distances compare.
+
+A mapping file (TOML) has an `[actions]` table: `human_schema = "robot_schema"`, or a list of
+robot schemas for a many-to-one correspondence (`waitatstopsign = ["waitatstopsign1", ...]`).
+Distances compare ground actions after mapping, both plans spoken in one vocabulary: a robot
+schema listed under a human schema takes the human name; every other schema keeps its own name.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from planner.errors import MappingError
+from planner.pddl.model import Domain
+
+
+@dataclass(frozen=True)
+class ActionMapping:
+    """`robot_to_human[robot_schema] = human_schema` for the schemas whose names differ."""
+
+    robot_to_human: dict[str, str] = field(default_factory=dict)
+
+    def canonical_robot(self, step: str) -> str:
+        """A robot ground action "schema a b" in the shared vocabulary."""
+        schema, _, rest = step.partition(" ")
+        human = self.robot_to_human.get(schema)
+        if human is None:
+            return step
+        return f"{human} {rest}" if rest else human
+
+    def canonical_human(self, step: str) -> str:
+        """A human ground action in the shared vocabulary: human names are the vocabulary."""
+        return step
+
+    def human_to_robot(self) -> dict[str, tuple[str, ...]]:
+        out: dict[str, list[str]] = {}
+        for r, h in sorted(self.robot_to_human.items()):
+            out.setdefault(h, []).append(r)
+        return {h: tuple(rs) for h, rs in out.items()}
+
+    def check(self, robot: Domain, human: Domain, source: str = "mapping") -> None:
+        """Every named schema must exist in its model, with the same number of parameters."""
+        for r, h in self.robot_to_human.items():
+            ra, ha = robot.action(r), human.action(h)
+            if ha is None:
+                raise MappingError(f"{source}: human action '{h}' is not in the human model '{human.name}'")
+            if ra is None:
+                raise MappingError(f"{source}: robot action '{r}' (mapped from '{h}') is not in the robot "
+                                   f"model '{robot.name}'")
+            if len(ra.parameters) != len(ha.parameters):
+                raise MappingError(f"{source}: '{h}' takes {len(ha.parameters)} parameter(s) but robot "
+                                   f"action '{r}' takes {len(ra.parameters)}")
+
+
+IDENTITY = ActionMapping()
+
+
+def parse_mapping(text: str, source: str = "<mapping>") -> ActionMapping:
+    """Read the TOML text of a mapping file; errors name the file."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MappingError(f"{source}: {exc}") from None
+    unknown = set(data) - {"actions"}
+    if unknown:
+        raise MappingError(f"{source}: unknown table(s) {sorted(unknown)}; expected only [actions]")
+    table = data.get("actions", {})
+    if not isinstance(table, dict):
+        raise MappingError(f"{source}: [actions] must be a table of human_schema = \"robot_schema\"")
+    robot_to_human: dict[str, str] = {}
+    for human, robots in table.items():
+        names = [robots] if isinstance(robots, str) else robots
+        if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+            raise MappingError(f"{source}: '{human}' must map to a robot schema name or a list of them")
+        for r in names:
+            r = r.lower()
+            if r in robot_to_human:
+                raise MappingError(f"{source}: robot action '{r}' is mapped twice "
+                                   f"('{robot_to_human[r]}' and '{human.lower()}')")
+            if r != human.lower():
+                robot_to_human[r] = human.lower()
+    return ActionMapping(robot_to_human)
+
+
+def load_mapping(path: str | Path) -> ActionMapping:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise MappingError(f"{path}: cannot read mapping file ({exc.strerror})") from None
+    return parse_mapping(text, str(path))

@@ -1,0 +1,87 @@
+"""Tokenise PDDL into nested lists that remember where each token came from.
+
+Positions are the reason the project parses PDDL itself: the well-kept parsers either give no
+line and column for semantic faults (tarski, unified-planning) or reject valid IPC files
+(upper-case keywords, function-valued costs in the `pddl` package). See planner/pddl/parser.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from planner.errors import PDDLParseError
+
+
+@dataclass(frozen=True, slots=True)
+class Symbol:
+    """One token, lower-cased (PDDL is case-insensitive), with its 1-based position."""
+
+    text: str
+    line: int
+    column: int
+
+
+@dataclass(frozen=True, slots=True)
+class SList:
+    """A parenthesised list; `line`/`column` locate its opening parenthesis."""
+
+    items: tuple["SExpr", ...]
+    line: int
+    column: int
+    end_line: int = field(default=0, compare=False)
+    end_column: int = field(default=0, compare=False)
+
+    def head(self) -> str | None:
+        """The first token's text when it is a symbol, else None."""
+        if self.items and isinstance(self.items[0], Symbol):
+            return self.items[0].text
+        return None
+
+
+SExpr = Symbol | SList
+
+
+def parse_sexprs(text: str, filename: str) -> list[SExpr]:
+    """Read every top-level expression of `text`; comments (`;` to end of line) are skipped."""
+    stack: list[tuple[list[SExpr], int, int]] = []
+    top: list[SExpr] = []
+    current = top
+    line, col = 1, 1
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            line, col, i = line + 1, 1, i + 1
+            continue
+        if ch in " \t\r\f\v":
+            i, col = i + 1, col + 1
+            continue
+        if ch == ";":
+            while i < n and text[i] != "\n":
+                i += 1
+            continue
+        if ch == "(":
+            stack.append((current, line, col))
+            current = []
+            i, col = i + 1, col + 1
+            continue
+        if ch == ")":
+            if not stack:
+                raise PDDLParseError("unexpected ')' with no matching '('", filename, line, col)
+            parent, oline, ocol = stack.pop()
+            parent.append(SList(tuple(current), oline, ocol, line, col))
+            current = parent
+            i, col = i + 1, col + 1
+            continue
+        start, scol = i, col
+        while i < n and text[i] not in " \t\r\n\f\v();":
+            i += 1
+        col += i - start
+        current.append(Symbol(text[start:i].lower(), line, scol))
+    if stack:
+        _, oline, ocol = stack[-1]
+        raise PDDLParseError(
+            f"missing ')': the '(' opened here is never closed (end of file at line {line})",
+            filename, oline, ocol,
+        )
+    return top
