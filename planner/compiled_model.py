@@ -1,0 +1,167 @@
+"""Learned explicability models compiled to flat numpy arrays, evaluated in batch.
+
+Reconciliation search evaluates `Exp` once per generated node. A scikit-learn forest costs about a
+millisecond per `predict` call whatever the batch size (input validation, joblib dispatch, one
+Python call per tree), so the search never calls scikit-learn: `compile_model` turns a fitted
+estimator into arrays once, and `CompiledModel.predict` evaluates a whole batch of feature rows
+with a handful of numpy operations.
+
+Exactness, and why it holds (the test compares against scikit-learn on random feature vectors):
+- Trees: scikit-learn casts the input to float32 and sends a sample left iff
+  `float32(x[f]) <= threshold` (threshold kept in float64; NaN follows `missing_go_to_left`).
+  All trees of a model are laid out in one node array whose leaves point to themselves, so one
+  vectorised descent of `max_depth` steps moves every (sample, tree) pair at once, with the same
+  float32 cast and the same comparison: leaf indices, hence leaf values, are identical.
+- RandomForest: scikit-learn adds the tree predictions into a zero vector in estimator order and
+  divides by the tree count; `cumsum` along the tree axis adds in the same order (it is
+  sequential, unlike `sum`, which is pairwise), so the floats are identical (for `n_jobs` 1 or
+  None; with several jobs scikit-learn's own order is not fixed).
+- AdaBoost.R2: the weighted median of the estimators' predictions, computed by scikit-learn's
+  own steps (`argsort`, `cumsum` of the weights, first index reaching half the total weight).
+- Ridge: `X @ coef_ + intercept_`, the very expression scikit-learn evaluates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from planner.errors import ModelError
+
+Kind = Literal["ridge", "tree", "forest", "adaboost"]
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledModel:
+    """A fitted regressor as arrays. Build it with `compile_model`; call `predict` on (n, k) rows.
+
+    For tree kinds, `roots[t]` is tree t's root in the shared node arrays; a leaf's `left` and
+    `right` are itself, so a descent may run past a leaf without moving.
+    """
+
+    kind: Kind
+    n_features: int
+    coef: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    intercept: float = 0.0
+    feature: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    threshold: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    left: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    right: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    missing_left: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    value: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    roots: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    depth: int = 0
+    weights: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Predictions for the rows of `X` (shape (n, n_features)), equal to scikit-learn's."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features:
+            raise ModelError(f"expected feature rows of width {self.n_features}, got shape {X.shape}")
+        if self.kind == "ridge":
+            return X @ self.coef + self.intercept
+        leaves = self.tree_predictions(X)
+        if self.kind == "tree":
+            return leaves[:, 0]
+        if self.kind == "forest":
+            return np.cumsum(leaves, axis=1)[:, -1] / leaves.shape[1]
+        return _weighted_median(leaves, self.weights)
+
+    def tree_predictions(self, X: np.ndarray) -> np.ndarray:
+        """(n, trees) matrix: each tree's prediction for each row (scikit-learn's float32 descent)."""
+        X32 = np.asarray(X, dtype=np.float64).astype(np.float32)
+        n = X32.shape[0]
+        node = np.broadcast_to(self.roots, (n, self.roots.size)).copy()
+        rows = np.arange(n)[:, None]
+        check_nan = bool(np.isnan(X32).any())
+        for _ in range(self.depth):
+            x = X32[rows, self.feature[node]]
+            go_left = x <= self.threshold[node]
+            if check_nan:
+                go_left |= np.isnan(x) & self.missing_left[node]
+            node = np.where(go_left, self.left[node], self.right[node])
+        return self.value[node]
+
+    def predict_one(self, x: tuple[float, ...] | list[float]) -> float:
+        """One row; for callers outside the hot path (the search batches its calls)."""
+        return float(self.predict(np.asarray([x], dtype=np.float64))[0])
+
+
+def compile_model(estimator: Any) -> CompiledModel:
+    """Compile a fitted Ridge, DecisionTreeRegressor, RandomForestRegressor or AdaBoostRegressor.
+
+    Anything else (another estimator, a pipeline, a multi-output fit) is refused with a
+    `ModelError`: a model we cannot reproduce exactly must not silently steer the search.
+    """
+    from sklearn.ensemble import AdaBoostRegressor, RandomForestRegressor
+    from sklearn.linear_model import Ridge
+    from sklearn.tree import DecisionTreeRegressor
+
+    name = type(estimator).__name__
+    n_features = getattr(estimator, "n_features_in_", None)
+    if n_features is None:
+        raise ModelError(f"the {name} is not fitted")
+    if isinstance(estimator, Ridge):
+        coef = np.asarray(estimator.coef_, dtype=np.float64)
+        if coef.ndim != 1:
+            raise ModelError("a Ridge fitted on several targets cannot score plans (one score per plan)")
+        return CompiledModel("ridge", int(n_features), coef=coef.copy(), intercept=float(estimator.intercept_))
+    if isinstance(estimator, DecisionTreeRegressor):
+        return _compile_trees("tree", [estimator], int(n_features))
+    if isinstance(estimator, RandomForestRegressor):
+        return _compile_trees("forest", list(estimator.estimators_), int(n_features))
+    if isinstance(estimator, AdaBoostRegressor):
+        trees = list(estimator.estimators_)
+        if not all(isinstance(t, DecisionTreeRegressor) for t in trees):
+            raise ModelError("only AdaBoost over decision trees can be compiled")
+        weights = np.asarray(estimator.estimator_weights_, dtype=np.float64)[: len(trees)].copy()
+        return _compile_trees("adaboost", trees, int(n_features), weights)
+    raise ModelError(f"cannot compile a {name}: supported are Ridge, DecisionTreeRegressor, "
+                     "RandomForestRegressor and AdaBoostRegressor")
+
+
+def _compile_trees(kind: Kind, trees: list[Any], n_features: int,
+                   weights: np.ndarray | None = None) -> CompiledModel:
+    if not trees:
+        raise ModelError("the ensemble has no fitted trees")
+    features, thresholds, lefts, rights, missing, values, roots = [], [], [], [], [], [], []
+    offset = 0
+    depth = 0
+    for est in trees:
+        t = est.tree_
+        if t.n_outputs != 1:
+            raise ModelError("a tree fitted on several targets cannot score plans (one score per plan)")
+        count = t.node_count
+        left = t.children_left.astype(np.intp)
+        right = t.children_right.astype(np.intp)
+        leaf = left == -1
+        own = np.arange(count, dtype=np.intp)
+        lefts.append(np.where(leaf, own, left) + offset)
+        rights.append(np.where(leaf, own, right) + offset)
+        features.append(np.where(leaf, 0, t.feature).astype(np.intp))
+        thresholds.append(np.where(leaf, np.inf, t.threshold).astype(np.float64))
+        mgl = getattr(t, "missing_go_to_left", None)
+        missing.append(np.zeros(count, dtype=bool) if mgl is None else np.asarray(mgl, dtype=bool) | leaf)
+        values.append(t.value[:, 0, 0].astype(np.float64))
+        roots.append(offset)
+        offset += count
+        depth = max(depth, int(t.max_depth))
+    return CompiledModel(
+        kind, n_features,
+        feature=np.concatenate(features), threshold=np.concatenate(thresholds),
+        left=np.concatenate(lefts), right=np.concatenate(rights), missing_left=np.concatenate(missing),
+        value=np.concatenate(values), roots=np.asarray(roots, dtype=np.intp), depth=depth,
+        weights=np.zeros(0) if weights is None else weights,
+    )
+
+
+def _weighted_median(predictions: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """AdaBoost.R2's prediction: scikit-learn's `_get_median_predict`, step for step."""
+    sorted_idx = np.argsort(predictions, axis=1)
+    weight_cdf = np.cumsum(weights[sorted_idx], axis=1)
+    median_or_above = weight_cdf >= 0.5 * weight_cdf[:, -1][:, np.newaxis]
+    median_idx = median_or_above.argmax(axis=1)
+    rows = np.arange(predictions.shape[0])
+    return predictions[rows, sorted_idx[rows, median_idx]]
