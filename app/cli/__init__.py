@@ -25,3 +25,4 @@ def main() -> None:
 # Command modules register themselves on import (one line each).
 from app.cli import study as _study  # noqa: E402,F401
 from app.cli import distance as _distance  # noqa: E402,F401
+from app.cli import serve as _serve  # noqa: E402,F401

@@ -1,0 +1,91 @@
+"""Settings of the web platform, read once from environment variables (and an optional `.env`).
+
+One `Settings` object, as in the full-stack FastAPI template: the database URL, the secret that
+signs form tokens, where to listen. The secret has a well-known development default so that
+`make run` works on a fresh clone; outside development that default is refused, because anyone
+knowing it could forge a participant's forms.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEVELOPMENT_SECRET = "explicable-development-secret-change-me"
+DEFAULT_DATA_DIR = Path("var")
+
+
+def project_root() -> Path:
+    """The folder holding `templates/`, `static/` and `migrations/`.
+
+    An editable install (`pip install -e .`, what `make` does) finds them beside the `app`
+    package; a plain install (the Dockerfile) runs from the source folder, so the working
+    directory is tried next.
+    """
+    beside_package = Path(__file__).resolve().parents[1]
+    for candidate in (beside_package, Path.cwd()):
+        if (candidate / "templates").is_dir() and (candidate / "migrations").is_dir():
+            return candidate
+    return beside_package
+
+
+class Settings(BaseSettings):
+    """Environment-driven configuration; see the README for every variable."""
+
+    model_config = SettingsConfigDict(env_file=".env", env_file_encoding="utf-8", extra="ignore")
+
+    environment: Literal["development", "test", "production"] = "development"
+    database_url: str = ""
+    secret_key: str = DEVELOPMENT_SECRET
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=1, le=65535)
+    # A form token older than this is refused ("expired"); a participant who left a tab open
+    # overnight reloads the page and carries on.
+    csrf_max_age_seconds: int = Field(default=12 * 3600, ge=60)
+    # SQLite waits this long for another writer before giving up (PRAGMA busy_timeout).
+    sqlite_busy_timeout_ms: int = Field(default=15_000, ge=0)
+
+    @model_validator(mode="after")
+    def _defaults_and_secrets(self) -> Settings:
+        if not self.database_url:
+            self.database_url = f"sqlite:///{(DEFAULT_DATA_DIR / 'explicable.db').as_posix()}"
+        if self.environment == "production" and self.secret_key == DEVELOPMENT_SECRET:
+            raise ValueError(
+                "SECRET_KEY is the development default; set SECRET_KEY to a long random value "
+                "(for example `python -c 'import secrets; print(secrets.token_urlsafe(48))'`)"
+            )
+        if self.environment == "production" and len(self.secret_key) < 32:
+            raise ValueError("SECRET_KEY must be at least 32 characters outside development")
+        return self
+
+    @property
+    def is_sqlite(self) -> bool:
+        return self.database_url.startswith("sqlite")
+
+
+def sqlite_path(database_url: str) -> Path | None:
+    """The file a `sqlite:///...` URL names, or None for in-memory and non-SQLite URLs."""
+    if not database_url.startswith("sqlite"):
+        return None
+    _, _, rest = database_url.partition(":///")
+    path = rest.split("?", 1)[0]
+    if not path or path == ":memory:":
+        return None
+    return Path(path)
+
+
+def ensure_sqlite_folder(database_url: str) -> None:
+    """Create the folder of a SQLite database file (./var by default) so the first run works."""
+    path = sqlite_path(database_url)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The process-wide settings (tests build their own `Settings` and pass them explicitly)."""
+    return Settings()

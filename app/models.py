@@ -1,0 +1,299 @@
+"""The platform's tables (SQLAlchemy 2 typed models). Created only by Alembic (`migrations/`).
+
+What the database promises, in constraints rather than Python checks:
+- one participant per (study, external participant id);
+- one slot row per (plan, slot number): a plan has exactly `participants_per_plan` slots, and a
+  slot holds at most one assignment at a time, so a plan is never over-assigned;
+- one assignment per (participant, plan): nobody labels the same plan twice;
+- one label and one "shown" record per (assignment, step); one answer per (participant, question).
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    CheckConstraint,
+    DateTime,
+    ForeignKey,
+    Index,
+    Integer,
+    MetaData,
+    SmallInteger,
+    String,
+    Text,
+    TypeDecorator,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+NAMING = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+def utcnow() -> datetime:
+    """Now, timezone-aware UTC: the only clock the platform stores."""
+    return datetime.now(UTC)
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """A timestamp stored as UTC and read back timezone-aware on SQLite and PostgreSQL alike.
+
+    SQLite keeps no zone; storing every value converted to UTC keeps its text comparisons
+    (`lease_expires_at < :now`) correct.
+    """
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError("naive datetime given to a UTC column")
+        value = value.astimezone(UTC)
+        return value.replace(tzinfo=None) if dialect.name == "sqlite" else value
+
+    def process_result_value(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is None:
+            return None
+        return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING)
+    type_annotation_map = {datetime: UTCDateTime, dict[str, Any]: JSON, list[Any]: JSON}
+
+
+class Study(Base):
+    """A study as researchers name it (`/s/{slug}`); its content lives in versions."""
+
+    __tablename__ = "studies"
+    __table_args__ = (CheckConstraint("current_phase IN ('train', 'test')", name="phase"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    slug: Mapped[str] = mapped_column(String(100), unique=True)
+    is_open: Mapped[bool] = mapped_column(default=True)
+    current_phase: Mapped[str] = mapped_column(String(10), default="train")
+    # Bumped by every assignment claim: the UPDATE serializes concurrent claims of one study on
+    # PostgreSQL (a row lock held to commit) so that each sees the previous one's choices.
+    assignment_seq: Mapped[int] = mapped_column(Integer, default=0)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    versions: Mapped[list[StudyVersion]] = relationship(
+        back_populates="study", order_by="StudyVersion.number"
+    )
+
+
+class StudyVersion(Base):
+    """One import of a study package, with every text exactly as it was loaded."""
+
+    __tablename__ = "study_versions"
+    __table_args__ = (UniqueConstraint("study_id", "number"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="RESTRICT"))
+    number: Mapped[int]
+    content_hash: Mapped[str] = mapped_column(String(64))
+    name: Mapped[str] = mapped_column(String(200))
+    description: Mapped[str] = mapped_column(Text)
+    instructions: Mapped[str] = mapped_column(Text)
+    consent: Mapped[str] = mapped_column(Text)
+    threshold: Mapped[float]
+    settings: Mapped[dict[str, Any]]
+    robot_text: Mapped[str] = mapped_column(Text)
+    human_text: Mapped[str] = mapped_column(Text)
+    mapping_text: Mapped[str] = mapped_column(Text)
+    questionnaire_text: Mapped[str] = mapped_column(Text)
+    questionnaire: Mapped[list[Any]]
+    source_path: Mapped[str] = mapped_column(Text)
+    imported_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    study: Mapped[Study] = relationship(back_populates="versions")
+    problems: Mapped[list[Problem]] = relationship(back_populates="version", order_by="Problem.id")
+    plans: Mapped[list[Plan]] = relationship(back_populates="version", order_by="Plan.id")
+
+
+class Problem(Base):
+    __tablename__ = "problems"
+    __table_args__ = (
+        UniqueConstraint("study_version_id", "name"),
+        CheckConstraint("split IN ('train', 'test')", name="split"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_version_id: Mapped[int] = mapped_column(ForeignKey("study_versions.id", ondelete="RESTRICT"))
+    name: Mapped[str] = mapped_column(String(200))
+    split: Mapped[str] = mapped_column(String(10))
+    text: Mapped[str] = mapped_column(Text)
+
+    version: Mapped[StudyVersion] = relationship(back_populates="problems")
+
+
+class Plan(Base):
+    """A robot plan participants label, with the animation precomputed by `planner.validate`.
+
+    `animation` is `{"initial": [atom...], "goal": [atom...], "steps": [{"action": str,
+    "added": [atom...], "deleted": [atom...]}...]}`, atoms as "(pred a b)".
+    """
+
+    __tablename__ = "plans"
+    __table_args__ = (
+        UniqueConstraint("study_version_id", "key"),
+        CheckConstraint("phase IN ('train', 'test')", name="phase"),
+        Index("ix_plans_version_phase", "study_version_id", "phase"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_version_id: Mapped[int] = mapped_column(ForeignKey("study_versions.id", ondelete="RESTRICT"))
+    problem_id: Mapped[int] = mapped_column(ForeignKey("problems.id", ondelete="RESTRICT"))
+    key: Mapped[str] = mapped_column(String(200))  # CandidatePlan.id, e.g. "lane-change-1.explicable"
+    phase: Mapped[str] = mapped_column(String(10))
+    steps: Mapped[list[Any]]
+    cost: Mapped[int]
+    text: Mapped[str] = mapped_column(Text)
+    animation: Mapped[dict[str, Any]]
+
+    version: Mapped[StudyVersion] = relationship(back_populates="plans")
+    problem: Mapped[Problem] = relationship()
+
+
+class Participant(Base):
+    __tablename__ = "participants"
+    __table_args__ = (
+        UniqueConstraint("study_id", "external_id"),
+        CheckConstraint("phase IN ('train', 'test')", name="phase"),
+        CheckConstraint(
+            "stage IN ('instructions', 'labelling', 'questionnaire', 'completed', 'no_places')",
+            name="stage",
+        ),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="RESTRICT"))
+    study_version_id: Mapped[int] = mapped_column(ForeignKey("study_versions.id", ondelete="RESTRICT"))
+    external_id: Mapped[str] = mapped_column(String(200))
+    prolific_pid: Mapped[str | None] = mapped_column(String(200))
+    prolific_study_id: Mapped[str | None] = mapped_column(String(200))
+    prolific_session_id: Mapped[str | None] = mapped_column(String(200))
+    # Bearer secret kept in the participant's cookie; form tokens are bound to it.
+    session_token: Mapped[str] = mapped_column(String(64), unique=True)
+    seed: Mapped[int] = mapped_column(Integer)
+    phase: Mapped[str] = mapped_column(String(10))
+    stage: Mapped[str] = mapped_column(String(20), default="instructions")
+    completion_code: Mapped[str | None] = mapped_column(String(100))
+    user_agent: Mapped[str | None] = mapped_column(String(500))
+    consented_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None]
+    completed_at: Mapped[datetime | None]
+
+    study: Mapped[Study] = relationship()
+    version: Mapped[StudyVersion] = relationship()
+    assignments: Mapped[list[Assignment]] = relationship(
+        back_populates="participant", order_by="Assignment.position"
+    )
+
+
+class Assignment(Base):
+    """One plan given to one participant, at a position of their (seeded, shuffled) order.
+
+    status: `active` while its slot lease is held, `completed` once its labels were submitted,
+    `lapsed` when the lease expired and the slot went to someone else (its labels are kept).
+    """
+
+    __tablename__ = "assignments"
+    __table_args__ = (
+        UniqueConstraint("participant_id", "plan_id"),
+        CheckConstraint("status IN ('active', 'completed', 'lapsed')", name="status"),
+        CheckConstraint("position >= 1", name="position"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="RESTRICT"))
+    plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="RESTRICT"))
+    position: Mapped[int]
+    status: Mapped[str] = mapped_column(String(10), default="active")
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    completed_at: Mapped[datetime | None]
+
+    participant: Mapped[Participant] = relationship(back_populates="assignments")
+    plan: Mapped[Plan] = relationship()
+    labels: Mapped[list[Label]] = relationship(order_by="Label.step")
+    views: Mapped[list[StepShown]] = relationship(order_by="StepShown.step")
+
+
+class PlanSlot(Base):
+    """One of the k places a plan has; claimed by a conditional UPDATE (see services.assignment).
+
+    Free when `assignment_id` is NULL, or when its lease expired before completion.
+    """
+
+    __tablename__ = "plan_slots"
+    __table_args__ = (
+        UniqueConstraint("plan_id", "slot_no"),
+        UniqueConstraint("assignment_id"),
+        CheckConstraint("slot_no >= 1", name="slot_no"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="RESTRICT"))
+    slot_no: Mapped[int]
+    assignment_id: Mapped[int | None] = mapped_column(ForeignKey("assignments.id", ondelete="RESTRICT"))
+    lease_expires_at: Mapped[datetime | None]
+    completed_at: Mapped[datetime | None]
+
+
+class StepShown(Base):
+    """When the animation first (and last) showed a step to the participant."""
+
+    __tablename__ = "step_shown"
+    __table_args__ = (UniqueConstraint("assignment_id", "step"), CheckConstraint("step >= 1", name="step"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id", ondelete="RESTRICT"))
+    step: Mapped[int]
+    first_shown_at: Mapped[datetime] = mapped_column(default=utcnow)
+    last_shown_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Label(Base):
+    """A participant's label of one action: 1 explicable, 0 inexplicable.
+
+    `shown_at` copies when the step was first shown, `labelled_at` when it was first labelled,
+    `updated_at` the last change; `changes` counts changes of mind before submission.
+    """
+
+    __tablename__ = "labels"
+    __table_args__ = (
+        UniqueConstraint("assignment_id", "step"),
+        CheckConstraint("value IN (0, 1)", name="value"),
+        CheckConstraint("step >= 1", name="step"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id", ondelete="RESTRICT"))
+    step: Mapped[int]
+    action: Mapped[str] = mapped_column(String(500))
+    value: Mapped[int] = mapped_column(SmallInteger)
+    shown_at: Mapped[datetime]
+    labelled_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow)
+    changes: Mapped[int] = mapped_column(Integer, default=0)
+
+
+class QuestionnaireAnswer(Base):
+    __tablename__ = "questionnaire_answers"
+    __table_args__ = (UniqueConstraint("participant_id", "question_id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="RESTRICT"))
+    question_id: Mapped[str] = mapped_column(String(100))
+    value: Mapped[str] = mapped_column(String(100))
+    answered_at: Mapped[datetime] = mapped_column(default=utcnow)

@@ -1,0 +1,1 @@
+"""HTTP routes by audience: `participant` (the study flow) and `health`."""

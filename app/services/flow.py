@@ -1,0 +1,310 @@
+"""The participant's writes: consent, start, step shown, label, plan submission, questionnaire.
+
+Each function runs inside one write transaction (the routes call them through `run_write`), reads
+what it needs inside it, checks everything before changing anything, and is idempotent: running
+it again with the same input changes nothing and returns the same outcome. A contradicting
+repeat (changing a submitted label) is a `Conflict`; bad input an `InvalidInput`.
+"""
+
+from __future__ import annotations
+
+import re
+import secrets
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import datetime
+
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app.db import RetryTransaction
+from app.errors import Conflict, InvalidInput, StudyUnavailable
+from app.models import Assignment, Label, Participant, QuestionnaireAnswer, StepShown, Study, StudyVersion
+from app.security import new_secret
+from app.services import assignment as pool
+
+_EXTERNAL_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:@-]{0,199}$")
+
+
+@dataclass(frozen=True)
+class ProlificParams:
+    """The query parameters Prolific appends to a study link (all optional)."""
+
+    pid: str | None = None
+    study_id: str | None = None
+    session_id: str | None = None
+
+    @classmethod
+    def parse(cls, pid: str | None, study_id: str | None, session_id: str | None) -> ProlificParams:
+        values = []
+        for name, value in (("PROLIFIC_PID", pid), ("STUDY_ID", study_id), ("SESSION_ID", session_id)):
+            value = (value or "").strip() or None
+            if value is not None and not _EXTERNAL_ID.match(value):
+                raise InvalidInput(f"{name} must be 1-200 letters, digits or _.:@- characters; got {value[:40]!r}")
+            values.append(value)
+        return cls(*values)
+
+
+def latest_version(session: Session, study: Study) -> StudyVersion:
+    version = session.scalar(
+        select(StudyVersion).where(StudyVersion.study_id == study.id).order_by(StudyVersion.number.desc())
+    )
+    if version is None:
+        raise StudyUnavailable(f"Study {study.slug!r} has no content yet.")
+    return version
+
+
+def find_participant(session: Session, study: Study, external_id: str) -> Participant | None:
+    return session.scalar(
+        select(Participant).where(Participant.study_id == study.id, Participant.external_id == external_id)
+    )
+
+
+def consent(session: Session, *, study_id: int, external_id: str, prolific: ProlificParams,
+            user_agent: str | None, now: datetime) -> Participant:
+    """Create the participant who consented, or return the one who already did (same id)."""
+    study = session.get(Study, study_id)
+    assert study is not None
+    existing = find_participant(session, study, external_id)
+    if existing is not None:
+        return existing
+    if not study.is_open:
+        raise StudyUnavailable("This study is closed to new participants.")
+    version = latest_version(session, study)
+    participant = Participant(
+        study_id=study.id, study_version_id=version.id, external_id=external_id,
+        prolific_pid=prolific.pid, prolific_study_id=prolific.study_id,
+        prolific_session_id=prolific.session_id, session_token=new_secret(),
+        seed=secrets.randbelow(2**31 - 1), phase=study.current_phase, stage="instructions",
+        user_agent=(user_agent or "")[:500] or None, consented_at=now,
+    )
+    session.add(participant)
+    try:
+        session.flush()
+    except IntegrityError as error:
+        # Another request created this participant first: the unique constraint decided; rerun
+        # and return theirs.
+        raise RetryTransaction() from error
+    return participant
+
+
+def start(session: Session, participant: Participant, now: datetime) -> None:
+    """Leave the instructions: claim the plans (idempotent; see `assignment.start_labelling`)."""
+    session.refresh(participant)
+    if participant.stage == "instructions":
+        pool.start_labelling(session, participant, now)
+        session.refresh(participant)
+        _advance_if_done(session, participant, now)
+
+
+def touch(session: Session, participant: Participant, now: datetime) -> None:
+    """Renew the leases of a participant who is still here (any page view or write)."""
+    session.refresh(participant)
+    pool.refresh_leases(session, participant, now)
+    _advance_if_done(session, participant, now)
+
+
+def _writable(session: Session, participant: Participant, assignment: Assignment, now: datetime) -> Assignment:
+    """Renew leases, then re-read the assignment: was it lapsed meanwhile?"""
+    touch(session, participant, now)
+    session.refresh(assignment)
+    if assignment.status == "lapsed":
+        raise Conflict(
+            "This plan was given to another participant because the page was idle for too long. "
+            "Your labels so far are kept; continue with your next plan."
+        )
+    return assignment
+
+
+def _check_step(assignment: Assignment, step: int) -> None:
+    count = len(assignment.plan.steps)
+    if not 1 <= step <= count:
+        raise InvalidInput(f"Step {step} does not exist: this plan has steps 1 to {count}.")
+
+
+def record_shown(session: Session, participant: Participant, assignment: Assignment, step: int,
+                 now: datetime) -> StepShown | None:
+    """Note that the animation showed `step`; the first time is kept, the last updated."""
+    _check_step(assignment, step)
+    assignment = _writable(session, participant, assignment, now)
+    if assignment.status == "completed":
+        return None  # replaying a submitted plan in another tab changes nothing
+    row = session.scalar(select(StepShown).where(StepShown.assignment_id == assignment.id, StepShown.step == step))
+    if row is None:
+        row = StepShown(assignment_id=assignment.id, step=step, first_shown_at=now, last_shown_at=now)
+        session.add(row)
+        try:
+            session.flush()
+        except IntegrityError as error:
+            raise RetryTransaction() from error
+    else:
+        row.last_shown_at = now
+    return row
+
+
+def _shown_steps(session: Session, assignment: Assignment) -> dict[int, StepShown]:
+    rows = session.scalars(select(StepShown).where(StepShown.assignment_id == assignment.id)).all()
+    return {r.step: r for r in rows}
+
+
+def _stored_labels(session: Session, assignment: Assignment) -> dict[int, Label]:
+    rows = session.scalars(
+        select(Label).where(Label.assignment_id == assignment.id).execution_options(populate_existing=True)
+    ).all()
+    return {r.step: r for r in rows}
+
+
+def _put_label(session: Session, assignment: Assignment, step: int, value: int, shown: StepShown,
+               existing: Label | None, now: datetime) -> Label:
+    if existing is None:
+        label = Label(assignment_id=assignment.id, step=step, action=assignment.plan.steps[step - 1],
+                      value=value, shown_at=shown.first_shown_at, labelled_at=now, updated_at=now)
+        session.add(label)
+        try:
+            session.flush()
+        except IntegrityError as error:
+            raise RetryTransaction() from error
+        return label
+    if existing.value != value:
+        existing.value = value
+        existing.updated_at = now
+        existing.changes += 1
+    return existing
+
+
+def parse_label_value(raw: str | None) -> int:
+    if raw in ("1", "explicable"):
+        return 1
+    if raw in ("0", "inexplicable"):
+        return 0
+    raise InvalidInput("A label is 1 (explicable) or 0 (inexplicable).")
+
+
+def record_label(session: Session, participant: Participant, assignment: Assignment, step: int,
+                 value: int, now: datetime) -> Label:
+    """Store (or change, before submission) the label of one action."""
+    _check_step(assignment, step)
+    assignment = _writable(session, participant, assignment, now)
+    stored = _stored_labels(session, assignment)
+    if assignment.status == "completed":
+        if step in stored and stored[step].value == value:
+            return stored[step]
+        raise Conflict("This plan was already submitted; its labels can no longer change.")
+    shown = _shown_steps(session, assignment).get(step)
+    if shown is None:
+        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
+    return _put_label(session, assignment, step, value, shown, stored.get(step), now)
+
+
+def parse_plan_labels(form: Mapping[str, str], step_count: int) -> dict[int, int]:
+    """The `label-<step>` fields of a plan form, checked against the plan's length."""
+    labels: dict[int, int] = {}
+    for key, raw in form.items():
+        if not key.startswith("label-"):
+            continue
+        suffix = key.removeprefix("label-")
+        if not suffix.isdigit() or not 1 <= int(suffix) <= step_count:
+            raise InvalidInput(f"Wrong labels: this plan has {step_count} actions, but the form labels {key!r}.")
+        labels[int(suffix)] = parse_label_value(raw)
+    return labels
+
+
+def submit_plan(session: Session, participant: Participant, assignment: Assignment,
+                labels: dict[int, int], now: datetime) -> None:
+    """Submit a plan's labels: every action labelled, every labelled step shown, then final."""
+    assignment = _writable(session, participant, assignment, now)
+    count = len(assignment.plan.steps)
+    stored = _stored_labels(session, assignment)
+    if assignment.status == "completed":
+        if all(step in stored and stored[step].value == v for step, v in labels.items()):
+            return
+        raise Conflict("This plan was already submitted with other labels; they can no longer change.")
+    merged = {step: label.value for step, label in stored.items()} | labels
+    missing = [step for step in range(1, count + 1) if step not in merged]
+    if missing:
+        raise InvalidInput(
+            f"Label every action before submitting: {len(missing)} of {count} still unlabelled "
+            f"(step{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))})."
+        )
+    shown = _shown_steps(session, assignment)
+    unseen = [step for step in sorted(labels) if step not in shown]
+    if unseen:
+        raise InvalidInput(f"Steps {', '.join(map(str, unseen))} were not shown yet; watch the whole plan first.")
+    for step, value in sorted(labels.items()):
+        _put_label(session, assignment, step, value, shown[step], stored.get(step), now)
+    if not pool.complete_slot(session, assignment, now):
+        raise Conflict("This plan was given to another participant meanwhile; continue with your next plan.")
+    assignment.status = "completed"
+    assignment.completed_at = now
+    session.flush()
+    _advance_if_done(session, participant, now)
+
+
+def parse_answers(form: Mapping[str, str], questions: list[dict[str, object]]) -> dict[str, str]:
+    """The questionnaire's answers: exactly one valid option for every question, nothing else."""
+    by_id = {str(q["id"]): q for q in questions}
+    answers: dict[str, str] = {}
+    for key, value in form.items():
+        if not key.startswith("q-"):
+            continue
+        qid = key.removeprefix("q-")
+        if qid not in by_id:
+            raise InvalidInput(f"Unknown question {qid!r}.")
+        options = {str(o["value"]) for o in by_id[qid]["options"]}  # type: ignore[union-attr]
+        if value not in options:
+            raise InvalidInput(f"Question {qid}: {value!r} is not one of its answers.")
+        answers[qid] = value
+    missing = [qid for qid in by_id if qid not in answers]
+    if missing:
+        raise InvalidInput(f"Please answer every question ({len(missing)} unanswered: {', '.join(missing)}).")
+    return answers
+
+
+def submit_questionnaire(session: Session, participant: Participant, answers: dict[str, str], now: datetime) -> None:
+    session.refresh(participant)
+    stored = {a.question_id: a.value for a in session.scalars(
+        select(QuestionnaireAnswer).where(QuestionnaireAnswer.participant_id == participant.id))}
+    if participant.stage == "completed":
+        if stored == answers:
+            return
+        raise Conflict("Your answers were already recorded and can no longer change.")
+    if participant.stage != "questionnaire":
+        raise Conflict("The questionnaire comes after the plans; finish labelling first.")
+    session.add_all(QuestionnaireAnswer(participant_id=participant.id, question_id=qid, value=value,
+                                        answered_at=now) for qid, value in answers.items())
+    try:
+        session.flush()
+    except IntegrityError as error:
+        raise RetryTransaction() from error
+    _complete(session, participant, now)
+
+
+def needs_questionnaire(participant: Participant, version: StudyVersion) -> bool:
+    return participant.phase == "train" and bool(version.questionnaire)
+
+
+def _advance_if_done(session: Session, participant: Participant, now: datetime) -> None:
+    """After the last plan: on to the questionnaire (training phase) or to completion."""
+    if participant.stage != "labelling":
+        return
+    open_left = session.scalar(select(Assignment.id).where(
+        Assignment.participant_id == participant.id, Assignment.status == "active").limit(1))
+    if open_left is not None:
+        return
+    version = session.get(StudyVersion, participant.study_version_id)
+    assert version is not None
+    if needs_questionnaire(participant, version):
+        participant.stage = "questionnaire"
+    else:
+        _complete(session, participant, now)
+    session.flush()
+
+
+def _complete(session: Session, participant: Participant, now: datetime) -> None:
+    version = session.get(StudyVersion, participant.study_version_id)
+    assert version is not None
+    participant.stage = "completed"
+    participant.completed_at = now
+    participant.completion_code = version.settings.get("completion_code") or secrets.token_hex(4).upper()
+    session.flush()
