@@ -88,6 +88,33 @@ class CompiledModel:
         """One row; for callers outside the hot path (the search batches its calls)."""
         return float(self.predict(np.asarray([x], dtype=np.float64))[0])
 
+    def cell_boundaries(self) -> tuple[tuple[float, ...], ...] | None:
+        """Per feature, sorted float64 bounds b such that a tree sends x left iff `x <= b`.
+
+        scikit-learn tests `float32(x) <= t`. With f the largest float32 <= t and m the midpoint
+        of f and the next float32 (exact in float64), float32(x) <= f iff x < m, or x == m when
+        round-half-to-even keeps f (even mantissa); so b = m for even f and the float64 just
+        below m for odd f. Two rows in the same cell (same count of bounds below each
+        feature) take the same branch at every node of every tree, hence get the same
+        prediction: the search caches scores per cell. None for Ridge (no cells).
+        """
+        if self.kind == "ridge":
+            return None
+        inner = self.left != np.arange(self.left.size)
+        out = []
+        for f in range(self.n_features):
+            t = np.unique(self.threshold[inner & (self.feature == f)])
+            t32 = t.astype(np.float32)
+            # largest float32 <= t: the cast rounds to nearest, step down where it rounded up
+            up = t32.astype(np.float64) > t
+            t32[up] = np.nextafter(t32[up], np.float32(-np.inf))
+            nxt = np.nextafter(t32, np.float32(np.inf)).astype(np.float64)
+            mid = (t32.astype(np.float64) + nxt) / 2.0
+            odd = (t32.view(np.uint32) & 1).astype(bool)
+            bound = np.where(odd, np.nextafter(mid, -np.inf), mid)
+            out.append(tuple(float(b) for b in np.unique(bound)))
+        return tuple(out)
+
 
 def compile_model(estimator: Any) -> CompiledModel:
     """Compile a fitted Ridge, DecisionTreeRegressor, RandomForestRegressor or AdaBoostRegressor.

@@ -1,0 +1,238 @@
+"""Plan distances computed incrementally, for reconciliation search's heuristic.
+
+`planner.distances` defines the three distances on whole traces (frozensets, a forward pass per
+plan). The search needs them for every node, i.e. for every prefix, so here the same quantities
+are kept in forms that grow by one step in O(1) big-int operations:
+
+- an action set is an int bitset over the vocabulary ids of canonical action names;
+- a causal-link set is an int bitset over interned `link_key`s (`FeatureSpace.link_bit`);
+- a state sequence is a tuple (or parent-linked chain) of ids of fluent-masked states, and the
+  Jaccard distance of two state ids is cached per pair.
+
+Jaccard distances are computed with exactly the integers and the float expression of
+`planner.distances` (`1 - inter / union`, the sequence sum started at `n - n'` and taken in step
+order), so every value here is bit-for-bit the value `planner.distances` gives; the tests check it.
+
+`HumanPaths` is the lazy Dijkstra over M_H from I that gives, per state v, the cost-optimal M_H
+path prefix' to v that the heuristic compares a prefix with, summarised once per state.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from heapq import heappop, heappush
+
+from planner.distances import GOAL, INIT, COMPOSITE_TIE_TOLERANCE, Vocabulary, link_key
+from planner.mapping import ActionMapping
+from planner.search.successors import SuccessorGenerator
+from planner.task import Task, iter_bits
+
+
+class OutOfTime(Exception):
+    """Raised inside the search's helpers when the deadline passes; the search catches it."""
+
+
+@dataclass(frozen=True, slots=True)
+class PathSummary:
+    """A plan or prefix as the distances see it: action bits, link bits, masked-state ids s_1..s_n.
+
+    `producers` maps each atom some step added to the id of the latest step that added it: what
+    the next step's causal links need.
+    """
+
+    actions: int
+    links: int
+    states: tuple[int, ...]
+    producers: dict[int, int]
+
+
+class FeatureSpace:
+    """The interning tables shared by every summary of one search (one vocabulary, one link table).
+
+    Summaries made by different `FeatureSpace`s must never be compared.
+    """
+
+    def __init__(self, robot: Task, human: Task, mapping: ActionMapping) -> None:
+        if robot.atoms != human.atoms:
+            raise ValueError("the robot and human tasks must share one atom numbering (ground_pair)")
+        self.vocabulary = Vocabulary()
+        self.fluent_mask = robot.fluent_mask | human.fluent_mask
+        self.robot_ids = tuple(self.vocabulary.id(mapping.canonical_robot(a.name)) for a in robot.actions)
+        self.human_ids = tuple(self.vocabulary.id(mapping.canonical_human(a.name)) for a in human.actions)
+        self.link_bits: dict[int, int] = {}
+        self.state_ids: dict[int, int] = {}
+        self.masked: list[int] = []
+        self.pair_cache: dict[int, float] = {}
+
+    def link_bit(self, key: int) -> int:
+        """The one-bit mask of causal link `key` (a `link_key`), interning it on first sight."""
+        bit = self.link_bits.get(key)
+        if bit is None:
+            bit = 1 << len(self.link_bits)
+            self.link_bits[key] = bit
+        return bit
+
+    def state_id(self, state: int) -> int:
+        """The id of the fluent-masked `state` (raw state; masking is done here)."""
+        masked = state & self.fluent_mask
+        i = self.state_ids.get(masked)
+        if i is None:
+            i = len(self.masked)
+            self.state_ids[masked] = i
+            self.masked.append(masked)
+        return i
+
+    def pair_distance(self, i: int, j: int) -> float:
+        """Jaccard distance of masked states i and j, as `planner.distances.state_distance`."""
+        key = (i << 32) | j
+        d = self.pair_cache.get(key)
+        if d is None:
+            a, b = self.masked[i], self.masked[j]
+            union = (a | b).bit_count()
+            d = 0.0 if union == 0 else 1.0 - (a & b).bit_count() / union
+            self.pair_cache[key] = d
+        return d
+
+    def step_links(self, pre_pos: int, consumer: int, producers: dict[int, int]) -> int:
+        """Link bits of one step: each positive precondition atom from its latest producer, or init."""
+        bits = 0
+        for atom in iter_bits(pre_pos):
+            bits |= self.link_bit(link_key(producers.get(atom, INIT), atom, consumer))
+        return bits
+
+    def goal_links(self, goal_pos: int, producers: dict[int, int]) -> int:
+        """Link bits into the pseudo-step `goal`: what a complete plan adds to its prefix's links."""
+        return self.step_links(goal_pos, GOAL, producers)
+
+    def summarize(self, task: Task, steps: Sequence[str], ids: Sequence[int], *, goal: bool) -> PathSummary:
+        """Summarise an executable step sequence of `task` whose canonical ids are `ids`."""
+        state = task.init
+        actions = links = 0
+        states: list[int] = []
+        producers: dict[int, int] = {}
+        for name, cid in zip(steps, ids):
+            act = task.actions[task.action_index[name]]
+            actions |= 1 << cid
+            links |= self.step_links(act.pre_pos, cid, producers)
+            for atom in iter_bits(act.add):
+                producers[atom] = cid
+            state = act.apply(state)
+            states.append(self.state_id(state))
+        if goal:
+            links |= self.goal_links(task.goal_pos, producers)
+        return PathSummary(actions, links, tuple(states), producers)
+
+    def sequence_distance(self, a: Sequence[int], b: Sequence[int]) -> float:
+        """dS of two masked-state id sequences, as `planner.distances.sequence_distance`."""
+        n, short = (len(a), len(b)) if len(a) >= len(b) else (len(b), len(a))
+        if n == 0:
+            return 0.0
+        total = float(n - short)
+        pair = self.pair_distance
+        for i in range(short):
+            total += pair(a[i], b[i])
+        return total / n
+
+    def distances(self, p: PathSummary, q: PathSummary) -> tuple[float, float, float]:
+        """(dA, dC, dS) of two summaries of this space."""
+        return (jaccard_bits(p.actions, q.actions), jaccard_bits(p.links, q.links),
+                self.sequence_distance(p.states, q.states))
+
+
+def jaccard_bits(a: int, b: int) -> float:
+    """`planner.distances.jaccard_distance` on bitsets: same integers, same float expression."""
+    if not a and not b:
+        return 0.0
+    inter = (a & b).bit_count()
+    return 1.0 - inter / (a.bit_count() + b.bit_count() - inter)
+
+
+def closest(space: FeatureSpace, candidate: PathSummary,
+            expected: Sequence[PathSummary]) -> tuple[tuple[float, float, float], int]:
+    """The distances to the distance-minimizing expected plan and its index, with
+    `planner.distances.best_expected`'s tie rule (first of the composites within 1e-12)."""
+    best: tuple[float, float, float] | None = None
+    best_index = -1
+    best_composite = 0.0
+    for index, e in enumerate(expected):
+        d = space.distances(candidate, e)
+        composite = d[0] + d[1] + d[2]
+        if best is None or composite < best_composite - COMPOSITE_TIE_TOLERANCE:
+            best, best_index, best_composite = d, index, composite
+    if best is None:
+        raise ValueError("no expected plan to compare with")
+    return best, best_index
+
+
+class HumanPaths:
+    """Lazy Dijkstra over M_H from I: `get(state)` is the summary of a cost-optimal M_H path to
+    `state` (prefix' of the heuristic), or None when M_H cannot reach `state`.
+
+    The Dijkstra runs only as far as the queried states need, and each settled state is
+    summarised once from its Dijkstra parent (the path tree), so a query costs O(1) once settled.
+    Ties between equally cheap paths go to the path found first (FIFO heap), which makes prefix'
+    deterministic. Deciding that a state is unreachable settles every reachable state once.
+    """
+
+    def __init__(self, space: FeatureSpace, human: Task, deadline: float | None = None) -> None:
+        self._space = space
+        self._task = human
+        self._gen = SuccessorGenerator(human)
+        self._deadline = deadline
+        self._g: dict[int, int] = {human.init: 0}
+        self._parent: dict[int, tuple[int, int]] = {}
+        self._heap: list[tuple[int, int, int]] = [(0, 0, human.init)]
+        self._counter = 1
+        self.settled: dict[int, PathSummary] = {}
+        self.exhausted = False
+
+    def get(self, state: int) -> PathSummary | None:
+        summary = self.settled.get(state)
+        if summary is not None or self.exhausted:
+            return summary
+        return self._run_until(state)
+
+    def _run_until(self, target: int) -> PathSummary | None:
+        heap, g, parent, settled = self._heap, self._g, self._parent, self.settled
+        actions, gen, space = self._task.actions, self._gen, self._space
+        ids = space.human_ids
+        pops = 0
+        while heap:
+            cost, _, state = heappop(heap)
+            if state in settled or cost > g[state]:
+                continue
+            pops += 1
+            if self._deadline is not None and pops & 255 == 0 and time.perf_counter() > self._deadline:
+                heappush(heap, (cost, -1, state))  # put it back: the search may be resumed later
+                raise OutOfTime
+            link = parent.get(state)
+            if link is None:
+                summary = PathSummary(0, 0, (), {})
+            else:
+                before, a = link
+                prev = settled[before]
+                act = actions[a]
+                cid = ids[a]
+                producers = dict(prev.producers)
+                links = prev.links | space.step_links(act.pre_pos, cid, producers)
+                for atom in iter_bits(act.add):
+                    producers[atom] = cid
+                summary = PathSummary(prev.actions | (1 << cid), links,
+                                      prev.states + (space.state_id(state),), producers)
+            settled[state] = summary
+            for a in gen.applicable(state):
+                act = actions[a]
+                succ = act.apply(state)
+                new = cost + act.cost
+                old = g.get(succ)
+                if old is None or new < old:
+                    g[succ] = new
+                    parent[succ] = (state, a)
+                    heappush(heap, (new, self._counter, succ))
+                    self._counter += 1
+            if state == target:
+                return summary
+        self.exhausted = True
+        return None

@@ -1,0 +1,393 @@
+"""Reconciliation search (Algorithm 1 of the paper, as shared/paper/READING.md reads it).
+
+A node is a loopless M_R plan prefix (it never revisits one of its own states), linked to its
+parent: prefixes share structure, a node holds one step and O(1) summaries, never a copy of the
+prefix. A successor v of node n is generated when g(n) + cost(n, v) <= max_cost. The open list
+pops the node with the HIGHEST h; ties go to the node generated first.
+
+    h(v) = Exp(dA, dC, dS) of the prefix against prefix', a cost-optimal M_H path from I to the
+    prefix's last state (`HumanPaths`: one lazy Dijkstra over M_H from I, cached per state).
+    Prefixes are compared as prefixes: no links into the pseudo-step `goal` on either side.
+    If M_H cannot reach the state at all, the features are (1.0, 1.0, 1.0): the human has no
+    expectation of being there, the largest distance on every axis (h = Exp(1, 1, 1)).
+    The root (empty prefix) has h = +inf, as Algorithm 1 inserts I with h = inf.
+
+A popped node that satisfies the goal is a candidate plan, scored as a PLAN: features against
+E(P_H) (its distance-minimizing expected plan, `planner.distances.features`), score = Exp of
+them. Goal nodes are still expanded, so a candidate may extend another. Algorithm 1's closed list
+and re-opening test are about states; with prefixes as nodes every node is distinct, so they
+never fire and are left out. With no budget, every loopless plan of cost <= max_cost is emitted.
+
+Anytime: `on_improvement` is called with each candidate whose score strictly beats every earlier
+one, as soon as it is found. Budgets (expanded nodes, seconds, solutions) stop the search cleanly
+with what it found; they have finite defaults, so nothing runs unbounded unless a caller asks
+for it explicitly (`Budget.unlimited()`).
+
+Speed: the learned model is compiled (`planner.compiled_model`) and scores are cached per feature
+cell (trees) or per feature vector (Ridge), the misses of one expansion evaluated in one batch;
+features grow incrementally (`planner.incremental`); successors, their fluent-masked states and
+their M_H paths are cached per robot state.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from bisect import bisect_left
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from heapq import heappop, heappush
+from typing import Literal
+
+import numpy as np
+
+from planner.compiled_model import CompiledModel
+from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_key
+from planner.errors import PlannerError
+from planner.incremental import FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest, jaccard_bits
+from planner.mapping import IDENTITY, ActionMapping
+from planner.search.successors import SuccessorGenerator
+from planner.task import Task, iter_bits
+
+Status = Literal["complete", "node_limit", "time_limit", "solution_limit"]
+
+#: Features of a prefix whose last state M_H cannot reach (see the module docstring).
+UNREACHABLE_FEATURES = (1.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Budget:
+    """Limits on one search. None means no limit, which only `unlimited()` gives by default."""
+
+    max_nodes: int | None = 1_000_000
+    time_limit: float | None = 60.0
+    max_solutions: int | None = 10_000
+
+    def __post_init__(self) -> None:
+        for name in ("max_nodes", "time_limit", "max_solutions"):
+            value = getattr(self, name)
+            if value is not None and value < 0:
+                raise PlannerError(f"budget {name} must be non-negative, got {value}")
+
+    @staticmethod
+    def unlimited() -> Budget:
+        """Exhaustive search: for small problems and exactness tests, never for the web app."""
+        return Budget(None, None, None)
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """One plan found: its steps (M_R names), cost, predicted score and features against E(P_H)."""
+
+    plan: tuple[str, ...]
+    cost: int
+    score: float
+    distances: Distances
+    expected_index: int
+    nodes: int
+    seconds: float
+
+
+@dataclass(frozen=True, slots=True)
+class ReconcileResult:
+    """The candidate set, most explicable first (score desc, then cost asc, then found first)."""
+
+    status: Status
+    candidates: tuple[Candidate, ...]
+    improvements: tuple[Candidate, ...]
+    nodes: int
+    generated: int
+    evaluations: int
+    model_rows: int
+    seconds: float
+    max_cost: int
+    expected_count: int
+    expected_complete: bool
+
+    @property
+    def best(self) -> Candidate | None:
+        return self.candidates[0] if self.candidates else None
+
+
+@dataclass
+class SearchInput:
+    """Everything a search needs besides its budget; build once, search many bounds."""
+
+    robot: Task
+    human: Task
+    model: CompiledModel
+    expected_plans: Sequence[Sequence[str]]
+    mapping: ActionMapping = IDENTITY
+    expected_complete: bool = True
+    space: FeatureSpace = field(init=False)
+
+    def __post_init__(self) -> None:
+        if not self.expected_plans:
+            raise NoExpectedPlanError(
+                f"M_H '{self.human.domain.name}' has no plan for problem '{self.human.problem.name}': "
+                "candidates cannot be scored against expected plans")
+        if self.model.n_features != 3:
+            raise PlannerError(f"the model takes {self.model.n_features} features; explicability "
+                               "models take (action, causal_link, state_sequence)")
+        self.space = FeatureSpace(self.robot, self.human, self.mapping)
+
+
+def expected_plans(human: Task, *, limit: int = 1000, time_limit: float | None = None
+                   ) -> tuple[tuple[tuple[str, ...], ...], bool]:
+    """E(P_H): the cost-optimal loopless M_H plans (at most `limit`) and whether the set is complete."""
+    from planner.search import all_optimal_plans
+
+    found = all_optimal_plans(human, limit=limit, time_limit=time_limit)
+    return tuple(tuple(p) for p in found.plans), found.complete
+
+
+class _Scorer:
+    """Exp with a cache: per tree cell (see `CompiledModel.cell_boundaries`) or per feature vector."""
+
+    def __init__(self, model: CompiledModel) -> None:
+        self.model = model
+        self.bounds = model.cell_boundaries()
+        self.cache: dict[tuple, float] = {}
+        self.rows = 0
+
+    def key(self, x: tuple[float, float, float]) -> tuple:
+        b = self.bounds
+        if b is None:
+            return x
+        return (bisect_left(b[0], x[0]), bisect_left(b[1], x[1]), bisect_left(b[2], x[2]))
+
+    def fill(self, keys: list[tuple], rows: list[tuple[float, float, float]]) -> None:
+        """Evaluate the rows whose keys miss the cache, in one batch."""
+        values = self.model.predict(np.asarray(rows, dtype=np.float64))
+        self.rows += len(rows)
+        for k, v in zip(keys, values.tolist()):
+            self.cache[k] = v
+
+    def score(self, x: tuple[float, float, float]) -> float:
+        k = self.key(x)
+        v = self.cache.get(k)
+        if v is None:
+            self.fill([k], [x])
+            v = self.cache[k]
+        return v
+
+
+# A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id).
+_Node = tuple
+
+
+def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
+              on_improvement: Callable[[Candidate], None] | None = None,
+              observe: Callable[[tuple[str, ...], tuple[float, float, float], float], None] | None = None,
+              ) -> ReconcileResult:
+    """Run reconciliation search; see the module docstring. `observe(prefix, features, h)` sees
+    every generated node (slow: for tests and debugging only)."""
+    if max_cost < 0:
+        raise PlannerError(f"max_cost must be non-negative, got {max_cost}")
+    start = time.perf_counter()
+    deadline = None if budget.time_limit is None else start + budget.time_limit
+    robot, human, space = problem.robot, problem.human, problem.space
+    scorer = _Scorer(problem.model)
+    humans = HumanPaths(space, human, deadline)
+    expected = [space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan], goal=True)
+                for plan in problem.expected_plans]
+
+    actions = robot.actions
+    cids = space.robot_ids
+    adds = tuple(a.add for a in actions)
+    gen = SuccessorGenerator(robot)
+    link_bits = space.link_bits
+    link_bit = space.link_bit
+    masked = space.masked
+    pair_cache = space.pair_cache
+    score_cache = scorer.cache
+    cell_key = scorer.key
+    unreachable_key = cell_key(UNREACHABLE_FEATURES)
+    # Per robot state: [(action, child state, cost, action bit, consumer id, fluent pre, static links,
+    #                    child masked-state id, M_H summary of the child state or None)]
+    successors: dict[int, list[tuple]] = {}
+    static_atoms = ~(robot.fluent_mask | human.fluent_mask)
+    static_links = [space.step_links(a.pre_pos & static_atoms, cids[i], {}) for i, a in enumerate(actions)]
+
+    candidates: list[Candidate] = []
+    improvements: list[Candidate] = []
+    best_score = -math.inf
+    nodes = generated = 0
+    status: Status = "complete"
+    max_nodes, max_solutions = budget.max_nodes, budget.max_solutions
+
+    root: _Node = (None, -1, robot.init, 0, 0, 0, 0, space.state_id(robot.init))
+    open_list: list[tuple[float, int, _Node]] = [(-math.inf, 0, root)]
+    counter = 1
+
+    def successors_of(state: int) -> list[tuple]:
+        out = []
+        for a in gen.applicable(state):
+            act = actions[a]
+            child = act.apply(state)
+            out.append((a, child, act.cost, 1 << cids[a], cids[a], act.pre_pos & ~static_atoms,
+                        static_links[a], space.state_id(child), humans.get(child)))
+        successors[state] = out
+        return out
+
+    try:
+        while open_list:
+            if max_nodes is not None and nodes >= max_nodes:
+                status = "node_limit"
+                break
+            if deadline is not None and (nodes & 127) == 0 and time.perf_counter() > deadline:
+                status = "time_limit"
+                break
+            _, _, node = heappop(open_list)
+            nodes += 1
+            _, _, state, g, depth, abits, lbits, _ = node
+
+            # One walk up the prefix: its states (loop check), its masked states s_1..s_k in
+            # order, and its steps latest-first (producers of the children's preconditions).
+            on_path = set()
+            mids = [0] * depth
+            steps = []
+            n = node
+            i = depth
+            while n[0] is not None:
+                on_path.add(n[2])
+                i -= 1
+                mids[i] = n[7]
+                steps.append((cids[n[1]], adds[n[1]]))
+                n = n[0]
+            on_path.add(n[2])
+
+            if robot.is_goal(state):
+                cand = _candidate(problem, scorer, space, expected, node, steps, lbits, abits, mids,
+                                  nodes, time.perf_counter() - start)
+                candidates.append(cand)
+                if cand.score > best_score:
+                    best_score = cand.score
+                    improvements.append(cand)
+                    if on_improvement is not None:
+                        on_improvement(cand)
+                if max_solutions is not None and len(candidates) >= max_solutions:
+                    status = "solution_limit"
+                    break
+
+            succ = successors.get(state)
+            if succ is None:
+                succ = successors_of(state)
+            children = []
+            misses_k: list[tuple] = []
+            misses_x: list[tuple[float, float, float]] = []
+            for a, child, cost, abit, cid, pre, slinks, cmid, hs in succ:
+                cg = g + cost
+                if cg > max_cost or child in on_path:
+                    continue
+                ab = abits | abit
+                lb = lbits | slinks
+                rem = pre
+                if rem:
+                    for pcid, add in steps:
+                        hit = rem & add
+                        if hit:
+                            rem ^= hit
+                            while hit:
+                                low = hit & -hit
+                                hit ^= low
+                                key = (pcid << 64) | ((low.bit_length() - 1) << 32) | cid
+                                bit = link_bits.get(key)
+                                lb |= bit if bit is not None else link_bit(key)
+                            if not rem:
+                                break
+                    while rem:
+                        low = rem & -rem
+                        rem ^= low
+                        key = ((low.bit_length() - 1) << 32) | cid  # producer INIT = 0
+                        bit = link_bits.get(key)
+                        lb |= bit if bit is not None else link_bit(key)
+                if hs is None:
+                    x = UNREACHABLE_FEATURES
+                    k = unreachable_key
+                else:
+                    ha = hs.actions
+                    inter = (ab & ha).bit_count()
+                    da = 1.0 - inter / (ab.bit_count() + ha.bit_count() - inter)
+                    hl = hs.links
+                    if lb or hl:
+                        inter = (lb & hl).bit_count()
+                        dc = 1.0 - inter / (lb.bit_count() + hl.bit_count() - inter)
+                    else:
+                        dc = 0.0
+                    hstates = hs.states
+                    m = len(hstates)
+                    length = depth + 1
+                    if length >= m:
+                        total = float(length - m)
+                        short = m
+                    else:
+                        total = float(m - length)
+                        short = length
+                    for j in range(short):
+                        sj = mids[j] if j < depth else cmid
+                        tj = hstates[j]
+                        pk = (sj << 32) | tj
+                        d = pair_cache.get(pk)
+                        if d is None:
+                            sa, sb = masked[sj], masked[tj]
+                            union = (sa | sb).bit_count()
+                            d = 0.0 if union == 0 else 1.0 - (sa & sb).bit_count() / union
+                            pair_cache[pk] = d
+                        total += d
+                    x = (da, dc, total / (m if m > length else length))
+                    k = cell_key(x)
+                if k not in score_cache:
+                    misses_k.append(k)
+                    misses_x.append(x)
+                children.append((k, (node, a, child, cg, depth + 1, ab, lb, cmid), x))
+            if misses_k:
+                scorer.fill(misses_k, misses_x)
+            for k, child_node, x in children:
+                h = score_cache[k]
+                if observe is not None:
+                    observe(_steps_of(robot, child_node), x, h)
+                heappush(open_list, (-h, counter, child_node))
+                counter += 1
+            generated += len(children)
+    except OutOfTime:
+        status = "time_limit"
+
+    ranked = sorted(range(len(candidates)), key=lambda i: (-candidates[i].score, candidates[i].cost, i))
+    return ReconcileResult(
+        status=status, candidates=tuple(candidates[i] for i in ranked), improvements=tuple(improvements),
+        nodes=nodes, generated=generated, evaluations=generated, model_rows=scorer.rows,
+        seconds=time.perf_counter() - start, max_cost=max_cost,
+        expected_count=len(expected), expected_complete=problem.expected_complete)
+
+
+def _steps_of(robot: Task, node: _Node) -> tuple[str, ...]:
+    out = []
+    while node[0] is not None:
+        out.append(robot.actions[node[1]].name)
+        node = node[0]
+    return tuple(reversed(out))
+
+
+def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace, expected: list[PathSummary],
+               node: _Node, steps: list[tuple[int, int]], lbits: int, abits: int, mids: list[int],
+               nodes: int, seconds: float) -> Candidate:
+    """Score a goal prefix as a plan: its links plus those into `goal`, against every E(P_H) plan."""
+    goal_links = 0
+    remaining = problem.robot.goal_pos
+    for pcid, add in steps:  # latest first
+        hit = remaining & add
+        for atom in iter_bits(hit):
+            goal_links |= space.link_bit(link_key(pcid, atom, GOAL))
+        remaining &= ~hit
+    for atom in iter_bits(remaining):
+        goal_links |= space.link_bit(link_key(INIT, atom, GOAL))
+    summary = PathSummary(abits, lbits | goal_links, tuple(mids), {})
+    (da, dc, ds), index = closest(space, summary, expected)
+    score = scorer.score((da, dc, ds))
+    return Candidate(_steps_of(problem.robot, node), node[3], score, Distances(da, dc, ds), index,
+                     nodes, seconds)
+
+
+__all__ = ["Budget", "Candidate", "ReconcileResult", "SearchInput", "UNREACHABLE_FEATURES",
+           "expected_plans", "jaccard_bits", "reconcile"]
