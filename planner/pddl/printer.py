@@ -35,7 +35,7 @@ def print_domain(domain: Domain) -> str:
     if domain.types:
         lines.append(f"{INDENT}(:types {_typed_types(domain.types)})")
     if domain.constants:
-        lines.append(f"{INDENT}(:constants {_typed(domain.constants)})")
+        lines.append(f"{INDENT}(:constants {typed_text(domain.constants)})")
     if domain.predicates:
         lines.append(f"{INDENT}(:predicates")
         lines.extend(f"{INDENT * 2}({_signature(p.name, p.parameters)})" for p in domain.predicates)
@@ -55,7 +55,7 @@ def print_action(action: Action, indent: str = "") -> str:
     """One `(:action ...)` block; also the text `add_action` edits carry."""
     inner = indent + INDENT
     lines = [f"{indent}(:action {action.name}",
-             f"{inner}:parameters ({_typed(action.parameters)})"]
+             f"{inner}:parameters ({typed_text(action.parameters)})"]
     if action.precondition:
         lines.append(f"{inner}:precondition")
         lines.extend(_conjunction([str(lit) for lit in action.precondition], inner + INDENT))
@@ -105,11 +105,12 @@ def _conjunction(items: Sequence[str], indent: str) -> list[str]:
 
 
 def _signature(name: str, parameters: Sequence[Parameter]) -> str:
-    typed = _typed(parameters)
+    typed = typed_text(parameters)
     return f"{name} {typed}" if typed else name
 
 
-def _typed(items: Iterable[Parameter]) -> str:
+def typed_text(items: Iterable[Parameter]) -> str:
+    """A typed name list as PDDL writes it: `?x ?y - block ?z`."""
     return " ".join(_typed_groups(items))
 
 
@@ -131,7 +132,7 @@ def _typed_groups(items: Iterable[Parameter]) -> list[str]:
 
 
 def _typed_types(types: Iterable[TypeDef]) -> str:
-    return _typed(Parameter(t.name, t.parent) for t in types)
+    return typed_text(Parameter(t.name, t.parent) for t in types)
 
 
 def cost_text(cost: Cost | None) -> str:
