@@ -194,6 +194,16 @@ class HumanPaths:
             return summary
         return self._run_until(state)
 
+    def path(self, state: int) -> tuple[str, ...] | None:
+        """The M_H action names of prefix' to `state` (None: unreachable); for reports and tests."""
+        if self.get(state) is None:
+            return None
+        steps: list[str] = []
+        while state != self._task.init:
+            state, a = self._parent[state]
+            steps.append(self._task.actions[a].name)
+        return tuple(reversed(steps))
+
     def _run_until(self, target: int) -> PathSummary | None:
         heap, g, parent, settled = self._heap, self._g, self._parent, self.settled
         actions, gen, space = self._task.actions, self._gen, self._space

@@ -1,0 +1,242 @@
+"""Reconciliation search (planner/reconcile.py): exactness, heuristic, scoring, streaming, budgets."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import tempfile
+from heapq import heappop, heappush
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sklearn.ensemble import RandomForestRegressor
+from sklearn.linear_model import Ridge
+
+from planner.compiled_model import compile_model
+from planner.distances import Vocabulary, distances, features, trace
+from planner.errors import PlannerError
+from planner.incremental import HumanPaths
+from planner.reconcile import UNREACHABLE_FEATURES, Budget, SearchInput, expected_plans, reconcile
+from planner.task import Task
+from planner.validate import validate
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reconcile_fixtures import ROBOT, grid_problem, grid_tasks  # noqa: E402
+
+
+def _forest() -> RandomForestRegressor:
+    rng = np.random.default_rng(0)
+    X = rng.random((300, 3))
+    y = np.clip(1.0 - 0.5 * X[:, 0] - 0.3 * X[:, 1] - 0.4 * X[:, 2] + rng.normal(0, 0.05, 300), 0, 1)
+    return RandomForestRegressor(n_estimators=30, max_depth=7, random_state=0).fit(X, y)
+
+
+def _ridge() -> Ridge:
+    rng = np.random.default_rng(1)
+    X = rng.random((100, 3))
+    return Ridge(alpha=0.1).fit(X, 1.0 - X.sum(axis=1) / 3)
+
+
+def _input(robot: Task, human: Task, estimator: object) -> SearchInput:
+    plans, complete = expected_plans(human)
+    return SearchInput(robot, human, compile_model(estimator), plans, expected_complete=complete)
+
+
+def brute_force_plans(task: Task, max_cost: int) -> set[tuple[str, ...]]:
+    """Every loopless plan of cost <= max_cost, by plain depth-first search (independent code)."""
+    found: set[tuple[str, ...]] = set()
+
+    def dfs(state: int, cost: int, path: list[str], seen: set[int]) -> None:
+        if task.is_goal(state):
+            found.add(tuple(path))
+        for a in task.applicable(state):
+            nxt = a.apply(state)
+            if nxt in seen or cost + a.cost > max_cost:
+                continue
+            seen.add(nxt)
+            path.append(a.name)
+            dfs(nxt, cost + a.cost, path, seen)
+            path.pop()
+            seen.remove(nxt)
+
+    dfs(task.init, 0, [], {task.init})
+    return found
+
+
+def optimal_costs(task: Task) -> dict[int, int]:
+    """Dijkstra from I over every reachable state (independent of HumanPaths)."""
+    dist = {task.init: 0}
+    heap = [(0, 0, task.init)]
+    k = 1
+    while heap:
+        d, _, s = heappop(heap)
+        if d > dist[s]:
+            continue
+        for a in task.applicable(s):
+            t = a.apply(s)
+            if d + a.cost < dist.get(t, math.inf):
+                dist[t] = d + a.cost
+                heappush(heap, (d + a.cost, k, t))
+                k += 1
+    return dist
+
+
+@pytest.mark.parametrize("size,max_cost", [((3, 2), 7), ((3, 3), 8), ((2, 2), 9)])
+def test_unbudgeted_search_finds_exactly_every_loopless_plan_within_the_bound(size, max_cost) -> None:
+    robot, human = grid_tasks(*size, beacon_goal=True)
+    result = reconcile(_input(robot, human, _forest()), max_cost=max_cost, budget=Budget.unlimited())
+    found = [c.plan for c in result.candidates]
+    assert result.status == "complete"
+    assert len(found) == len(set(found))
+    assert set(found) == brute_force_plans(robot, max_cost)
+    for c in result.candidates:
+        run = validate(robot, c.plan)
+        assert run.valid and run.cost == c.cost <= max_cost
+
+
+def _symk_plans(domain: str, problem: str, max_cost: int) -> set[tuple[str, ...]]:
+    """SymK's cost-bounded loopless (simple) top-k enumeration, run through the up_symk driver."""
+    up_symk = pytest.importorskip("up_symk")
+    driver = Path(up_symk.__file__).parent / "symk" / "fast-downward.py"
+    with tempfile.TemporaryDirectory() as tmp:
+        d, p = Path(tmp, "domain.pddl"), Path(tmp, "problem.pddl")
+        d.write_text(domain)
+        p.write_text(problem)
+        # SymK's bound is inclusive: plans of cost <= bound (checked: cost-9 plans at bound=9).
+        search = f"symk_bd(simple=true,plan_selection=top_k(num_plans=10000000,dump_plans=true),bound={max_cost})"
+        run = subprocess.run([sys.executable, str(driver), "--plan-file", "plan", str(d), str(p), "--search", search],
+                             cwd=tmp, capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stdout[-2000:]
+        plans = set()
+        for f in Path(tmp).glob("plan*"):
+            steps = [line.strip()[1:-1].strip() for line in f.read_text().splitlines()
+                     if line.strip().startswith("(")]
+            plans.add(tuple(steps))
+        return plans
+
+
+@pytest.mark.slow
+def test_the_plan_set_equals_symk_cost_bounded_loopless_enumeration() -> None:
+    problem = grid_problem(3, 3, beacon_goal=True)
+    robot, human = grid_tasks(3, 3, beacon_goal=True)
+    result = reconcile(_input(robot, human, _forest()), max_cost=8, budget=Budget.unlimited())
+    ours = {c.plan for c in result.candidates}
+    assert len(ours) > 100
+    assert ours == _symk_plans(ROBOT, problem, 8)
+
+
+def test_heuristic_is_exp_of_the_distances_to_a_cost_optimal_human_prefix() -> None:
+    robot, human = grid_tasks(3, 2)
+    estimator = _forest()
+    inp = _input(robot, human, estimator)
+    paths = HumanPaths(inp.space, human)
+    best = optimal_costs(human)
+    mask = robot.fluent_mask | human.fluent_mask
+    vocabulary = Vocabulary()
+    seen: list[tuple] = []
+    reconcile(inp, max_cost=7, budget=Budget.unlimited(), observe=lambda p, x, h: seen.append((p, x, h)))
+    assert len(seen) > 200
+    unreachable = 0
+    for prefix, x, h in seen:
+        state = validate(robot, prefix).states[-1]
+        expected_prefix = paths.path(state)
+        if expected_prefix is None:
+            assert state not in best
+            assert x == UNREACHABLE_FEATURES
+            unreachable += 1
+        else:
+            assert validate(human, expected_prefix).cost == best[state]
+            assert validate(human, expected_prefix).states[-1] == state
+            r = trace(robot, prefix, fluent_mask=mask, goal_links=False, vocabulary=vocabulary)
+            q = trace(human, expected_prefix, fluent_mask=mask, goal_links=False, vocabulary=vocabulary)
+            assert x == distances(r, q, mask).vector()
+        assert h == estimator.predict(np.asarray([x]))[0]
+    assert unreachable > 0  # the island: only a robot hop gets there
+
+
+def test_unreachable_states_get_exp_of_the_maximal_distances() -> None:
+    robot, human = grid_tasks(3, 2)
+    estimator = _ridge()
+    seen: list[tuple] = []
+    reconcile(_input(robot, human, estimator), max_cost=4, budget=Budget.unlimited(),
+              observe=lambda p, x, h: seen.append((p, x, h)))
+    island = [(p, x, h) for p, x, h in seen if p and p[-1] == "hop c0-0 island"]
+    assert island
+    for _, x, h in island:
+        assert x == (1.0, 1.0, 1.0)
+        assert h == estimator.predict(np.asarray([[1.0, 1.0, 1.0]]))[0]
+
+
+@pytest.mark.parametrize("make", [_forest, _ridge])
+def test_candidates_are_scored_against_the_expected_plans(make) -> None:
+    robot, human = grid_tasks(3, 3, beacon_goal=True)
+    estimator = make()
+    inp = _input(robot, human, estimator)
+    result = reconcile(inp, max_cost=8, budget=Budget.unlimited())
+    assert result.candidates
+    for c in result.candidates:
+        f = features(robot, human, c.plan, inp.expected_plans)
+        assert c.distances == f.distances
+        assert c.expected_index == f.expected_index
+        assert c.score == estimator.predict(np.asarray([f.distances.vector()]))[0]
+
+
+def test_ranked_best_first_and_streamed_scores_strictly_increase() -> None:
+    robot, human = grid_tasks(3, 3, beacon_goal=True)
+    streamed = []
+    result = reconcile(_input(robot, human, _forest()), max_cost=9, budget=Budget.unlimited(),
+                       on_improvement=streamed.append)
+    keys = [(-c.score, c.cost) for c in result.candidates]
+    assert keys == sorted(keys)
+    assert streamed == list(result.improvements)
+    scores = [c.score for c in streamed]
+    assert all(a < b for a, b in zip(scores, scores[1:]))
+    assert streamed[-1].score == result.candidates[0].score
+    # each improvement was, when found, better than every candidate found before it
+    by_nodes = sorted(result.candidates, key=lambda c: c.nodes)
+    for imp in streamed:
+        assert all(c.score < imp.score for c in by_nodes if c.nodes < imp.nodes)
+    assert [c.nodes for c in streamed] == sorted(c.nodes for c in streamed)
+
+
+def test_budgets_stop_cleanly_with_what_was_found() -> None:
+    robot, human = grid_tasks(3, 3, beacon_goal=True)
+    inp = _input(robot, human, _forest())
+    full = reconcile(inp, max_cost=9, budget=Budget.unlimited())
+    assert full.nodes > 500
+    by_nodes = reconcile(inp, max_cost=9, budget=Budget(max_nodes=300, time_limit=None, max_solutions=None))
+    assert by_nodes.status == "node_limit" and by_nodes.nodes == 300
+    # deterministic: the cut search found exactly what the full one had found by node 300
+    assert {c.plan for c in by_nodes.candidates} == {c.plan for c in full.candidates if c.nodes <= 300}
+    by_solutions = reconcile(inp, max_cost=9, budget=Budget(max_nodes=None, time_limit=None, max_solutions=5))
+    assert by_solutions.status == "solution_limit" and len(by_solutions.candidates) == 5
+    by_time = reconcile(inp, max_cost=9, budget=Budget(max_nodes=None, time_limit=0.0, max_solutions=None))
+    assert by_time.status == "time_limit" and by_time.nodes < full.nodes
+
+
+def test_default_budget_is_finite_and_bad_budgets_are_refused() -> None:
+    b = Budget()
+    assert b.max_nodes is not None and b.time_limit is not None and b.max_solutions is not None
+    with pytest.raises(PlannerError, match="max_nodes"):
+        Budget(max_nodes=-1)
+    robot, human = grid_tasks(2, 2)
+    with pytest.raises(PlannerError, match="max_cost"):
+        reconcile(_input(robot, human, _ridge()), max_cost=-1)
+
+
+def test_bound_below_every_plan_finds_nothing_and_says_complete() -> None:
+    robot, human = grid_tasks(3, 2)
+    result = reconcile(_input(robot, human, _ridge()), max_cost=2, budget=Budget.unlimited())
+    assert result.status == "complete" and result.candidates == () and result.best is None
+
+
+def test_a_goal_node_is_still_expanded() -> None:
+    """With the beacon free to toggle at the goal, plans extend other plans."""
+    robot, human = grid_tasks(2, 1)
+    result = reconcile(_input(robot, human, _ridge()), max_cost=3, budget=Budget.unlimited())
+    plans = {c.plan for c in result.candidates}
+    assert ("move c0-0 c1-0",) in plans
+    assert ("move c0-0 c1-0", "beacon-on") in plans
