@@ -44,7 +44,7 @@ import numpy as np
 from planner.compiled_model import CompiledModel
 from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_key
 from planner.errors import PlannerError
-from planner.incremental import FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest, jaccard_bits
+from planner.incremental import FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest
 from planner.mapping import IDENTITY, ActionMapping
 from planner.search.successors import SuccessorGenerator
 from planner.task import Task, iter_bits
@@ -230,6 +230,8 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
         successors[state] = out
         return out
 
+    if max_solutions == 0:
+        status, open_list = "solution_limit", []
     try:
         while open_list:
             if max_nodes is not None and nodes >= max_nodes:
@@ -361,6 +363,29 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
         expected_count=len(expected), expected_complete=problem.expected_complete)
 
 
+@dataclass(frozen=True, slots=True)
+class PlanScore:
+    """A given plan's features against E(P_H) and its predicted score (e.g. the optimal M_R plan)."""
+
+    plan: tuple[str, ...]
+    cost: int
+    score: float
+    distances: Distances
+    expected_index: int
+
+
+def score_plan(problem: SearchInput, steps: Sequence[str]) -> PlanScore:
+    """Score any executable M_R plan as the search scores its candidates (`planner.distances.features`
+    against E(P_H), then the compiled Exp): a `PlanFormatError` if it does not run in M_R."""
+    from planner.distances import features
+
+    f = features(problem.robot, problem.human, steps, problem.expected_plans, problem.mapping,
+                 source="plan")
+    cost = sum(problem.robot.actions[problem.robot.action_index[s]].cost for s in steps)
+    score = problem.model.predict_one(f.distances.vector())
+    return PlanScore(tuple(steps), cost, score, f.distances, f.expected_index)
+
+
 def _steps_of(robot: Task, node: _Node) -> tuple[str, ...]:
     out = []
     while node[0] is not None:
@@ -389,5 +414,5 @@ def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace, expec
                      nodes, seconds)
 
 
-__all__ = ["Budget", "Candidate", "ReconcileResult", "SearchInput", "UNREACHABLE_FEATURES",
-           "expected_plans", "jaccard_bits", "reconcile"]
+__all__ = ["Budget", "Candidate", "PlanScore", "ReconcileResult", "SearchInput", "UNREACHABLE_FEATURES",
+           "expected_plans", "reconcile", "score_plan"]
