@@ -1,0 +1,189 @@
+"""`explicable features`, `explicable train`, `explicable simulate-labels`: the learning pipeline.
+
+LABELS.csv (per-action labels) -> FEATURES.csv (one row per plan and participant) -> MODEL (a
+folder `search` takes). The column definitions are in the README ("Data files"). Planner modules
+(and scikit-learn) are imported inside the commands so that `explicable --help` stays cheap.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+
+from app.cli import cli
+from app.cli.errors import EXIT_NEGATIVE, EXIT_TIMEOUT, fail, one_line, print_json, reports_planner_errors
+
+if TYPE_CHECKING:
+    from planner.pddl.model import Domain
+
+_HUMAN_HELP = ("The current M_H (PDDL) to compute features against, e.g. the versioned M_H the "
+               "questionnaire produced; default the study's human.pddl.")
+
+
+def _human(path: Path | None) -> tuple[Domain | None, str | None]:
+    if path is None:
+        return None, None
+    from planner.pddl import parse_domain
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        fail(f"{path}: cannot read ({exc.strerror})")
+    return parse_domain(text, str(path)), text
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+@cli.command("features")
+@reports_planner_errors
+def features_command(
+    study: Annotated[Path, typer.Argument(help="The study package folder (e.g. studies/car).")],
+    labels: Annotated[Path, typer.Argument(help="LABELS.csv: problem, plan_id, participant, step, "
+                                                "action, label.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="FEATURES.csv to write.")],
+    human: Annotated[Path | None, typer.Option("--human", help=_HUMAN_HELP)] = None,
+    limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
+                                                               "problem.")] = 1000,
+    time_limit: Annotated[float | None, typer.Option(
+        "--time-limit", min=0.0, help="Seconds allowed per problem for enumerating E(P_H).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Compute (dA, dC, dS) and the score of every labelled (plan, participant) pair."""
+    from planner.features import FeaturesTimeout, build_features, read_labels, write_features
+    from planner.study import load_study
+
+    loaded = load_study(study)
+    human_domain, human_text = _human(human)
+    rows_in = read_labels(labels)
+    try:
+        rows = build_features(loaded, rows_in, human=human_domain, human_text=human_text, limit=limit,
+                              time_limit=time_limit, source=str(labels))
+    except FeaturesTimeout as exc:
+        fail(exc, EXIT_TIMEOUT)
+    write_features(rows, output)
+    plans: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        p = plans.setdefault(r.plan_id, {
+            "plan_id": r.plan_id, "problem": r.problem, "action": r.action, "causal_link": r.causal_link,
+            "state_sequence": r.state_sequence, "composite": r.composite, "scores": [],
+            "expected_plans": r.expected_plans, "expected_complete": r.expected_complete})
+        p["scores"].append(r.score)
+    summary = [p | {"score": sum(p["scores"]) / len(p["scores"]), "participants": len(p["scores"])}
+               for p in plans.values()]
+    for p in summary:
+        del p["scores"]
+    digest = rows[0].human_model_hash if rows else None
+    incomplete = sorted({r.problem for r in rows if not r.expected_complete})
+    if incomplete:
+        typer.echo(one_line(f"warning: E(P_H) was cut at --limit {limit} (or by time) on "
+                            f"{', '.join(incomplete)}"), err=True)
+    if as_json:
+        print_json({"output": str(output), "rows": len(rows), "plans": summary,
+                    "problems": len({r.problem for r in rows}), "human_model_hash": digest,
+                    "features_version": rows[0].features_version if rows else None,
+                    "incomplete_problems": incomplete})
+        return
+    typer.echo(f"{'plan':<36} {'dA':>7} {'dC':>7} {'dS':>7} {'score':>7} {'n':>3}")
+    for p in summary:
+        typer.echo(f"{p['plan_id']:<36} {p['action']:7.4f} {p['causal_link']:7.4f} "
+                   f"{p['state_sequence']:7.4f} {p['score']:7.4f} {p['participants']:3d}")
+    typer.echo(f"{len(rows)} row(s) from {len(summary)} plan(s) written to {output} "
+               f"(M_H sha256 {digest[:12] if digest else '-'}...)")
+
+
+@cli.command("train")
+@reports_planner_errors
+def train_command(
+    features: Annotated[Path, typer.Argument(help="FEATURES.csv (problem, action, causal_link, "
+                                                  "state_sequence, score at least).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="MODEL folder to write.")],
+    folds: Annotated[int, typer.Option("--folds", min=2, help="Held-out folds by problem (at most "
+                                                               "the number of problems).")] = 5,
+    seed: Annotated[int, typer.Option("--seed", help="random_state of every estimator.")] = 0,
+    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Parallel grid-search fits.")] = 1,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing MODEL folder.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Compare Ridge, AdaBoost, DecisionTree and RandomForest; keep the best held-out R^2."""
+    from planner.features import read_features
+    from planner.learning import (
+        FEATURES_VERSION, make_metadata, save_model, train, training_set_hash,
+    )
+
+    table = read_features(features)
+    if table.features_version != FEATURES_VERSION:
+        fail(f"{features}: features_version {table.features_version}, this platform computes "
+             f"{FEATURES_VERSION}: recompute them with `explicable features`")
+    if Path(output).exists() and any(Path(output).iterdir()) and not force:
+        fail(f"{output}: folder exists and is not empty (use --force to replace a model)")
+    report = train(table.X, table.y, table.groups, folds=folds, seed=seed, n_jobs=jobs)
+    metadata = make_metadata(report, training_hash=training_set_hash(table.X, table.y, table.groups),
+                             human_hash=table.human_model_hash, features_version=table.features_version)
+    save_model(output, report.estimator, metadata, overwrite=force)
+    if table.human_model_hash is None:
+        typer.echo(f"warning: {features} names no M_H (no human_model_hash column): the model will be "
+                   "used with any M_H, with a warning", err=True)
+    if as_json:
+        print_json({
+            "chosen": report.chosen,
+            "scores": {s.algorithm: {"fit_r2": s.fit_r2, "heldout_r2": s.heldout_r2,
+                                     "heldout_fold_r2": [_finite(v) for v in s.heldout_fold_r2],
+                                     "params": s.params} for s in report.scores},
+            "model": str(output), "folds": report.folds, "samples": report.n_samples,
+            "problems": report.n_groups, "seed": seed, "human_model_hash": table.human_model_hash,
+            "training_set_hash": metadata.training_set_hash, "features_version": metadata.features_version,
+        })
+        return
+    typer.echo(f"{'algorithm':<15} {'fit R^2':>8} {'held-out R^2':>13}  best parameters")
+    for s in report.scores:
+        params = ", ".join(f"{k}={v}" for k, v in s.params.items())
+        mark = "*" if s.algorithm == report.chosen else " "
+        typer.echo(f"{s.algorithm:<14}{mark} {s.fit_r2:8.4f} {s.heldout_r2:13.4f}  {params}")
+    typer.echo(f"kept {report.chosen} (best held-out R^2; {report.folds} folds by problem, "
+               f"{report.n_samples} samples, {report.n_groups} problems); model written to {output}")
+
+
+@cli.command("simulate-labels")
+@reports_planner_errors
+def simulate_labels_command(
+    study: Annotated[Path, typer.Argument(help="The study package folder (e.g. studies/car).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="LABELS.csv to write.")],
+    participants: Annotated[int, typer.Option("--participants", min=1, help="Simulated participants, "
+                                                                            "each labels every plan.")] = 4,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the label noise.")] = 0,
+    noise: Annotated[float, typer.Option("--noise", min=0.0, max=1.0,
+                                         help="Probability of flipping each label.")] = 0.1,
+    split: Annotated[str, typer.Option("--split", help="Plans of the 'train', 'test' or 'all' "
+                                                       "problems.")] = "train",
+    human: Annotated[Path | None, typer.Option("--human", help=_HUMAN_HELP)] = None,
+    limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
+                                                               "problem.")] = 1000,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Write LABELS.csv from simulated participants (seeded, reproducible; see planner/synthetic.py)."""
+    from planner.features import write_labels
+    from planner.study import load_study
+    from planner.synthetic import simulate_labels
+
+    if split not in ("train", "test", "all"):
+        fail(f"--split: expected 'train', 'test' or 'all', got '{split}'")
+    loaded = load_study(study)
+    human_domain, _ = _human(human)
+    rows = simulate_labels(loaded, participants=participants, seed=seed, noise=noise,
+                           split=split, human=human_domain, limit=limit)  # type: ignore[arg-type]
+    if not rows:
+        fail(f"{study}: no candidate plans on the {split} problems to label", EXIT_NEGATIVE)
+    write_labels(rows, output)
+    plans = len({r.plan_id for r in rows})
+    explicable = sum(r.label for r in rows)
+    if as_json:
+        print_json({"output": str(output), "rows": len(rows), "plans": plans, "participants": participants,
+                    "seed": seed, "noise": noise, "split": split, "explicable_fraction": explicable / len(rows)})
+        return
+    typer.echo(f"{len(rows)} label(s) of {plans} plan(s) by {participants} simulated participant(s) "
+               f"written to {output} ({explicable / len(rows):.1%} explicable)")

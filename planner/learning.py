@@ -1,0 +1,477 @@
+"""Learn the explicability distance function Exp: (dA, dC, dS) -> plan score, and store it honestly.
+
+Model selection (Section 4 of the paper, READING.md "Scores and learning"): Ridge, AdaBoost,
+DecisionTree and RandomForest regression, each grid-searched (Ridge's alpha; the trees' count,
+depth and minimum samples to split) with `GroupKFold` over problems. For each algorithm we report
+
+- `fit_r2`: R^2 on the training data of the grid search's best parameters refitted on all of it
+  (what the paper's Table 2 most likely is), and
+- `heldout_r2`: R^2 of out-of-fold predictions, folds held out BY PROBLEM, with the grid search
+  nested inside each training fold so the held-out problems never choose the parameters. The
+  out-of-fold predictions of all folds are pooled before computing R^2 (per-fold R^2 on a handful
+  of plans of one problem is dominated by that problem's own variance; the fold values are kept
+  in `heldout_fold_r2` for inspection). The nested search uses `INNER_FOLDS` grouped folds.
+
+The algorithm kept is the one with the best `heldout_r2` (ties: the order of `ALGORITHMS`). Every
+estimator gets `random_state=seed`, the folds are GroupKFold's deterministic split, and
+`n_jobs` does not change results, so training is deterministic.
+
+Storage: a model is a folder holding `model.pkl` and `metadata.json`. Pickles run code when
+loaded, so the metadata records the pickle's sha256 and an HMAC-SHA256 signature of the metadata
+under the platform's key; `load_model` verifies both BEFORE unpickling and refuses anything else
+with a `ModelError`. The key is `EXPLICABLE_MODEL_KEY` (any string) if set, else the file named by
+`EXPLICABLE_MODEL_KEY_FILE`, else `~/.config/explicable/model.key`, created (0600, 32 random
+bytes) the first time a model is saved.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import json
+import math
+import os
+import pickle
+import platform
+import secrets
+import tempfile
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.errors import ModelError, PlannerError
+
+__all__ = [
+    "ALGORITHMS", "FEATURE_COLUMNS", "FEATURES_VERSION", "MODEL_FORMAT_VERSION", "AlgorithmScore",
+    "LearningError", "LoadedModel", "ModelMetadata", "ModelVersionWarning", "ModelWarning",
+    "TrainReport", "check_human_model", "default_grids", "human_model_hash", "load_model",
+    "make_metadata", "save_model", "train", "training_set_hash",
+]
+
+#: The regressors compared, in tie-breaking order.
+ALGORITHMS = ("ridge", "adaboost", "decision_tree", "random_forest")
+#: The feature columns, in the order models are trained and evaluated on.
+FEATURE_COLUMNS = ("action", "causal_link", "state_sequence")
+#: Bumped whenever the definition of a feature changes (distances, masking, link extraction,
+#: choice of the expected plan): a model trained on other features is refused.
+FEATURES_VERSION = 1
+#: Folds of the grid search nested inside each held-out fold (grouped by problem too): fewer
+#: than the outer k, because it runs k times per algorithm and parameter set.
+INNER_FOLDS = 3
+MODEL_FORMAT = "explicable-model"
+MODEL_FORMAT_VERSION = 1
+MODEL_FILE = "model.pkl"
+METADATA_FILE = "metadata.json"
+_KEY_ENV = "EXPLICABLE_MODEL_KEY"
+_KEY_FILE_ENV = "EXPLICABLE_MODEL_KEY_FILE"
+
+
+class LearningError(PlannerError):
+    """Training data that cannot be learned from (too few problems, non-finite values, ...)."""
+
+
+class ModelWarning(UserWarning):
+    """A model used with reduced guarantees (it names no M_H, or a mismatch was allowed)."""
+
+
+class ModelVersionWarning(UserWarning):
+    """A model written by other library versions than the running ones."""
+
+
+# ---------------------------------------------------------------------------------------- training
+
+def default_grids(seed: int = 0) -> dict[str, tuple[Any, dict[str, list[Any]]]]:
+    """Each algorithm's estimator (seeded) and parameter grid."""
+    from sklearn.ensemble import AdaBoostRegressor, RandomForestRegressor
+    from sklearn.linear_model import Ridge
+    from sklearn.tree import DecisionTreeRegressor
+
+    return {
+        "ridge": (Ridge(random_state=seed), {"alpha": [0.01, 0.1, 1.0, 10.0, 100.0]}),
+        "adaboost": (
+            AdaBoostRegressor(estimator=DecisionTreeRegressor(random_state=seed), random_state=seed),
+            {"n_estimators": [25, 75], "estimator__max_depth": [2, 4],
+             "estimator__min_samples_split": [2, 10]}),
+        "decision_tree": (DecisionTreeRegressor(random_state=seed),
+                          {"max_depth": [2, 3, 4, 6, None], "min_samples_split": [2, 5, 10]}),
+        "random_forest": (RandomForestRegressor(random_state=seed),
+                          {"n_estimators": [25, 75], "max_depth": [3, None],
+                           "min_samples_split": [2, 5, 10]}),
+    }
+
+
+@dataclass(frozen=True)
+class AlgorithmScore:
+    """One row of the R^2 table."""
+
+    algorithm: str
+    fit_r2: float
+    heldout_r2: float
+    heldout_fold_r2: tuple[float, ...]
+    params: dict[str, Any] = field(hash=False)
+
+
+@dataclass(frozen=True)
+class TrainReport:
+    """The R^2 table, the algorithm kept and its estimator refitted on all the data."""
+
+    scores: tuple[AlgorithmScore, ...]
+    chosen: str
+    estimator: Any = field(repr=False, hash=False)
+    folds: int
+    n_samples: int
+    n_groups: int
+    seed: int
+
+    def score(self, algorithm: str) -> AlgorithmScore:
+        for s in self.scores:
+            if s.algorithm == algorithm:
+                return s
+        raise KeyError(algorithm)
+
+
+def _check_data(X: Any, y: Any, groups: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    Xa = np.asarray(X, dtype=float)
+    ya = np.asarray(y, dtype=float)
+    ga = np.asarray([str(g) for g in groups])
+    if Xa.ndim != 2 or Xa.shape[1] != len(FEATURE_COLUMNS):
+        raise LearningError(f"features must be an (n, {len(FEATURE_COLUMNS)}) array of "
+                            f"{', '.join(FEATURE_COLUMNS)}; got shape {Xa.shape}")
+    if not (len(Xa) == len(ya) == len(ga)):
+        raise LearningError(f"{len(Xa)} feature rows, {len(ya)} scores and {len(ga)} groups: "
+                            "they must be equally many")
+    if not np.all(np.isfinite(Xa)) or not np.all(np.isfinite(ya)):
+        raise LearningError("features and scores must be finite numbers")
+    if len(np.unique(ga)) < 2:
+        raise LearningError(f"need labelled plans of at least 2 problems to hold problems out, got "
+                            f"{len(np.unique(ga))}")
+    return Xa, ya, ga
+
+
+def _grid_search(estimator: Any, grid: dict[str, list[Any]], X: np.ndarray, y: np.ndarray,
+                 groups: np.ndarray, folds: int, n_jobs: int | None) -> Any:
+    """GridSearchCV grouped by problem; with fewer than 2 problems, a plain (unshuffled) KFold."""
+    from sklearn.model_selection import GridSearchCV, GroupKFold, KFold
+
+    n_groups = len(np.unique(groups))
+    if n_groups >= 2:
+        cv: Any = list(GroupKFold(n_splits=min(folds, n_groups)).split(X, y, groups))
+    else:
+        cv = list(KFold(n_splits=min(folds, len(X))).split(X, y)) if len(X) >= 2 else None
+    if cv is None:
+        from sklearn.base import clone
+        return clone(estimator).fit(X, y)
+    search = GridSearchCV(estimator, grid, scoring="r2", cv=cv, n_jobs=n_jobs, refit=True,
+                          error_score="raise")
+    search.fit(X, y)
+    return search
+
+
+def train(X: Any, y: Any, groups: Sequence[str], *, folds: int | None = None, seed: int = 0,
+          algorithms: Sequence[str] = ALGORITHMS,
+          grids: Mapping[str, tuple[Any, dict[str, list[Any]]]] | None = None,
+          n_jobs: int | None = None) -> TrainReport:
+    """Compare the algorithms on (X, y) grouped by problem; see the module docstring.
+
+    `folds` caps the number of held-out folds (default 5): k = min(folds, #problems).
+    `grids` overrides `default_grids(seed)` per algorithm (tests use small grids).
+    """
+    from sklearn.base import clone
+    from sklearn.metrics import r2_score
+    from sklearn.model_selection import GroupKFold
+
+    Xa, ya, ga = _check_data(X, y, groups)
+    n_groups = len(np.unique(ga))
+    wanted = 5 if folds is None else folds
+    if wanted < 2:
+        raise LearningError(f"--folds must be at least 2, got {wanted}")
+    k = min(wanted, n_groups)
+    table = dict(default_grids(seed))
+    table.update(grids or {})
+    unknown = [a for a in algorithms if a not in table]
+    if unknown or not algorithms:
+        raise LearningError(f"unknown algorithm(s) {unknown}; choose from {', '.join(ALGORITHMS)}")
+    outer = list(GroupKFold(n_splits=k).split(Xa, ya, ga))
+    scores: list[AlgorithmScore] = []
+    fitted: dict[str, Any] = {}
+    for name in algorithms:
+        estimator, grid = table[name]
+        oof = np.empty_like(ya)
+        fold_r2: list[float] = []
+        for train_idx, test_idx in outer:
+            model = _grid_search(clone(estimator), grid, Xa[train_idx], ya[train_idx], ga[train_idx],
+                                 min(k, INNER_FOLDS), n_jobs)
+            pred = model.predict(Xa[test_idx])
+            oof[test_idx] = pred
+            fold_r2.append(float(r2_score(ya[test_idx], pred)) if len(test_idx) >= 2 else math.nan)
+        search = _grid_search(clone(estimator), grid, Xa, ya, ga, k, n_jobs)
+        best = getattr(search, "best_estimator_", search)
+        params = dict(getattr(search, "best_params_", {}))
+        fitted[name] = best
+        scores.append(AlgorithmScore(name, float(r2_score(ya, best.predict(Xa))),
+                                     float(r2_score(ya, oof)), tuple(fold_r2), _jsonable(params)))
+    chosen = max(scores, key=lambda s: (s.heldout_r2, -algorithms.index(s.algorithm))).algorithm
+    return TrainReport(tuple(scores), chosen, fitted[chosen], k, len(ya), n_groups, seed)
+
+
+def _jsonable(params: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in sorted(params.items()):
+        if isinstance(value, np.generic):
+            value = value.item()
+        out[key] = value if value is None or isinstance(value, (int, float, str, bool)) else repr(value)
+    return out
+
+
+# ---------------------------------------------------------------------------------------- hashes
+
+def human_model_hash(text: str) -> str:
+    """sha256 of an M_H PDDL text, line endings normalized to "\\n" (the same file checked out on
+    Windows and Linux hashes the same)."""
+    return hashlib.sha256(text.replace("\r\n", "\n").encode("utf-8")).hexdigest()
+
+
+def training_set_hash(X: Any, y: Any, groups: Sequence[str]) -> str:
+    """sha256 of the training rows in order (order matters: it can change the fitted trees)."""
+    h = hashlib.sha256()
+    for row, target, group in zip(np.asarray(X, dtype=float), np.asarray(y, dtype=float), groups):
+        h.update(("\t".join([str(group), *(repr(float(v)) for v in row), repr(float(target))]) + "\n")
+                 .encode("utf-8"))
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------------------- storage
+
+@dataclass(frozen=True)
+class ModelMetadata:
+    """What `metadata.json` records about a model (besides its digest and signature)."""
+
+    features_version: int
+    human_model_hash: str | None
+    training_set_hash: str
+    algorithm: str
+    params: dict[str, Any]
+    scores: tuple[AlgorithmScore, ...]
+    n_samples: int
+    n_groups: int
+    folds: int
+    seed: int
+    versions: dict[str, str]
+    created: str
+    feature_columns: tuple[str, ...] = FEATURE_COLUMNS
+    format_version: int = MODEL_FORMAT_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["scores"] = [asdict(s) | {"heldout_fold_r2": list(s.heldout_fold_r2)} for s in self.scores]
+        d["feature_columns"] = list(self.feature_columns)
+        return {"format": MODEL_FORMAT, **d}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], source: str) -> ModelMetadata:
+        try:
+            scores = tuple(AlgorithmScore(s["algorithm"], float(s["fit_r2"]), float(s["heldout_r2"]),
+                                          tuple(float(v) for v in s["heldout_fold_r2"]), dict(s["params"]))
+                           for s in d["scores"])
+            return cls(int(d["features_version"]), d["human_model_hash"], str(d["training_set_hash"]),
+                       str(d["algorithm"]), dict(d["params"]), scores, int(d["n_samples"]),
+                       int(d["n_groups"]), int(d["folds"]), int(d["seed"]), dict(d["versions"]),
+                       str(d["created"]), tuple(d["feature_columns"]), int(d["format_version"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelError(f"{source}: malformed model metadata ({exc!r})") from None
+
+
+def library_versions() -> dict[str, str]:
+    import sklearn
+
+    return {"python": platform.python_version(), "sklearn": sklearn.__version__, "numpy": np.__version__}
+
+
+def make_metadata(report: TrainReport, *, training_hash: str, human_hash: str | None,
+                  features_version: int = FEATURES_VERSION) -> ModelMetadata:
+    """The metadata of a freshly trained model."""
+    chosen = report.score(report.chosen)
+    return ModelMetadata(features_version, human_hash, training_hash, report.chosen, chosen.params,
+                         report.scores, report.n_samples, report.n_groups, report.folds, report.seed,
+                         library_versions(), datetime.now(timezone.utc).isoformat(timespec="seconds"))
+
+
+def _key_path() -> Path:
+    override = os.environ.get(_KEY_FILE_ENV)
+    return Path(override) if override else Path.home() / ".config" / "explicable" / "model.key"
+
+
+def platform_key(*, create: bool) -> bytes:
+    """The key models are signed with (see the module docstring); `create` makes the key file."""
+    env = os.environ.get(_KEY_ENV)
+    if env:
+        return env.encode("utf-8")
+    path = _key_path()
+    try:
+        return bytes.fromhex(path.read_text(encoding="ascii").strip())
+    except FileNotFoundError:
+        if not create:
+            raise ModelError(f"no model key at {path} (nor ${_KEY_ENV}): this installation has never "
+                             "written a model, so it cannot have written this one") from None
+    except (OSError, ValueError) as exc:
+        raise ModelError(f"{path}: unreadable model key ({exc})") from None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    key = secrets.token_bytes(32)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="ascii") as f:
+        f.write(key.hex() + "\n")
+    return key
+
+
+def _key_id(key: bytes) -> str:
+    return hashlib.sha256(b"explicable-model-key-id\0" + key).hexdigest()[:16]
+
+
+def _canonical(d: Mapping[str, Any]) -> bytes:
+    return json.dumps(d, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode("ascii")
+
+
+def _sign(body: Mapping[str, Any], key: bytes) -> str:
+    return hmac.new(key, _canonical(body), hashlib.sha256).hexdigest()
+
+
+def save_model(path: str | Path, estimator: Any, metadata: ModelMetadata, *, overwrite: bool = False,
+               key: bytes | None = None) -> Path:
+    """Write MODEL/ (model.pkl + metadata.json) and return its path.
+
+    An existing non-empty folder is only replaced with `overwrite=True`, and then only if it is
+    itself a model folder (nothing else is ever deleted). Files are written beside their final
+    names and renamed into place, so a crash leaves no half-written model behind.
+    """
+    folder = Path(path)
+    if folder.exists():
+        if not folder.is_dir():
+            raise ModelError(f"{folder}: exists and is not a folder")
+        existing = {p.name for p in folder.iterdir()}
+        if existing and not overwrite:
+            raise ModelError(f"{folder}: folder exists and is not empty (use --force to replace a model)")
+        if existing - {MODEL_FILE, METADATA_FILE}:
+            raise ModelError(f"{folder}: holds files other than a model's; refusing to write there")
+    folder.mkdir(parents=True, exist_ok=True)
+    blob = pickle.dumps(estimator, protocol=pickle.HIGHEST_PROTOCOL)
+    body = metadata.to_dict() | {"model_file": MODEL_FILE, "model_sha256": hashlib.sha256(blob).hexdigest()}
+    signing_key = key if key is not None else platform_key(create=True)
+    document = body | {"signature": {"algorithm": "hmac-sha256", "key_id": _key_id(signing_key),
+                                     "value": _sign(body, signing_key)}}
+    _atomic_write(folder / MODEL_FILE, blob)
+    _atomic_write(folder / METADATA_FILE, (json.dumps(document, indent=2) + "\n").encode("utf-8"))
+    return folder
+
+
+def _atomic_write(target: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass(frozen=True)
+class LoadedModel:
+    """A verified model: the fitted estimator and what its metadata says about it."""
+
+    estimator: Any = field(repr=False)
+    metadata: ModelMetadata
+    path: Path
+
+    def predict(self, X: Any) -> np.ndarray:
+        """Predicted scores of rows (action, causal_link, state_sequence)."""
+        return np.asarray(self.estimator.predict(np.asarray(X, dtype=float).reshape(-1, 3)), dtype=float)
+
+
+def load_model(path: str | Path, *, key: bytes | None = None) -> LoadedModel:
+    """Load a model this platform wrote; refuse (ModelError) anything else BEFORE unpickling.
+
+    Checks, in order: the folder and its two files exist; the metadata is this format and
+    version; the pickle's sha256 is the recorded one; the signature verifies under the platform
+    key. A model of another `FEATURES_VERSION` is refused (its inputs would mean something else);
+    other library versions only warn (`ModelVersionWarning`).
+    """
+    folder = Path(path)
+    if folder.is_file() and folder.name in (MODEL_FILE, METADATA_FILE):
+        folder = folder.parent
+    meta_path, blob_path = folder / METADATA_FILE, folder / MODEL_FILE
+    if not folder.is_dir():
+        raise ModelError(f"{folder}: no such model folder")
+    try:
+        document = json.loads(meta_path.read_text(encoding="utf-8"))
+        blob = blob_path.read_bytes()
+    except FileNotFoundError as exc:
+        raise ModelError(f"{exc.filename}: missing; a model folder holds {MODEL_FILE} and "
+                         f"{METADATA_FILE}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ModelError(f"{meta_path}: unreadable model metadata ({exc})") from None
+    if not isinstance(document, dict) or document.get("format") != MODEL_FORMAT:
+        raise ModelError(f"{meta_path}: not an explicable model (format {document.get('format')!r})"
+                         if isinstance(document, dict) else f"{meta_path}: not an explicable model")
+    if document.get("format_version") != MODEL_FORMAT_VERSION:
+        raise ModelError(f"{meta_path}: model format version {document.get('format_version')!r}, this "
+                         f"platform reads version {MODEL_FORMAT_VERSION}")
+    signature = document.pop("signature", None)
+    if document.get("model_sha256") != hashlib.sha256(blob).hexdigest():
+        raise ModelError(f"{blob_path}: is not the pickle this model's metadata records (sha256 "
+                         "differs): refusing to load a modified or foreign file")
+    if not isinstance(signature, dict) or signature.get("algorithm") != "hmac-sha256":
+        raise ModelError(f"{meta_path}: unsigned model: refusing to load it")
+    signing_key = key if key is not None else platform_key(create=False)
+    if not hmac.compare_digest(str(signature.get("value", "")), _sign(document, signing_key)):
+        if signature.get("key_id") != _key_id(signing_key):
+            raise ModelError(f"{meta_path}: signed by another installation (key id "
+                             f"{signature.get('key_id')}, this one is {_key_id(signing_key)}): "
+                             "refusing to load a model this platform did not write")
+        raise ModelError(f"{meta_path}: signature does not verify: the metadata was modified")
+    metadata = ModelMetadata.from_dict(document, str(meta_path))
+    if metadata.features_version != FEATURES_VERSION:
+        raise ModelError(f"{meta_path}: trained on features version {metadata.features_version}, this "
+                         f"platform computes version {FEATURES_VERSION}: retrain on fresh features")
+    _warn_versions(metadata, str(meta_path))
+    estimator = pickle.loads(blob)  # noqa: S301 (verified above: the platform wrote these bytes)
+    return LoadedModel(estimator, metadata, folder)
+
+
+def _warn_versions(metadata: ModelMetadata, source: str) -> None:
+    now = library_versions()
+    for lib in ("sklearn", "numpy", "python"):
+        then = metadata.versions.get(lib)
+        if then != now[lib]:
+            warnings.warn(f"{source}: model written with {lib} {then}, running {now[lib]}; predictions "
+                          "may differ", ModelVersionWarning, stacklevel=3)
+
+
+def check_human_model(metadata: ModelMetadata, human_text: str, allow_mismatch: bool = False, *,
+                      warn: bool = True) -> str | None:
+    """Check that a model was trained against this M_H text.
+
+    Raises ModelError on a mismatch unless `allow_mismatch`. Returns None when all is well, else
+    the message of the reduced guarantee (model names no M_H, or an allowed mismatch), which is
+    also issued as a `ModelWarning` unless `warn=False` (CLIs print it themselves, one line).
+    """
+    current = human_model_hash(human_text)
+    if metadata.human_model_hash is None:
+        message = ("the model names no M_H (its features did not record one): it is used with "
+                   "whatever M_H you give, unchecked")
+    elif metadata.human_model_hash == current:
+        return None
+    elif not allow_mismatch:
+        raise ModelError(f"the model was trained against M_H sha256 {metadata.human_model_hash[:12]}..., "
+                         f"not this M_H (sha256 {current[:12]}...): retrain on features of this M_H, "
+                         "or pass --allow-model-mismatch")
+    else:
+        message = (f"using a model trained against M_H sha256 {metadata.human_model_hash[:12]}... with "
+                   f"another M_H (sha256 {current[:12]}...), as --allow-model-mismatch asks")
+    if warn:
+        warnings.warn(message, ModelWarning, stacklevel=2)
+    return message
