@@ -7,6 +7,7 @@ with a clear reason when its tool is not installed.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import subprocess
 import sys
@@ -88,6 +89,18 @@ def kstar_all_optimal(domain: Path, problem: Path, *, timeout: int = 60) -> set[
     return {tuple(" ".join(a.lower().strip("()").split()) for a in p["actions"]) for p in data["plans"]}
 
 
+@functools.cache
+def _up_problem(domain: Path, problem: Path):  # type: ignore[no-untyped-def]
+    """Parsed once per pair: unified-planning's parser is the slow part of validating with it."""
+    _package_dir("unified_planning")
+    import unified_planning.shortcuts as ups
+    from unified_planning.io import PDDLReader
+
+    ups.get_environment().credits_stream = None
+    reader = PDDLReader()
+    return reader, reader.parse_problem(str(domain), str(problem))
+
+
 @dataclass(frozen=True)
 class UpVerdict:
     valid: bool
@@ -98,14 +111,9 @@ def up_validate(domain: Path, problem: Path, steps: Sequence[str]) -> UpVerdict:
     """unified-planning's SequentialPlanValidator. Its kind check refuses problems whose numeric
     functions are not defined for every argument (transport, elevators: road lengths exist only
     for roads), which does not affect validation, so the check is skipped."""
-    _package_dir("unified_planning")
-    import unified_planning.shortcuts as ups
     from unified_planning.engines import SequentialPlanValidator
-    from unified_planning.io import PDDLReader
 
-    ups.get_environment().credits_stream = None
-    reader = PDDLReader()
-    pb = reader.parse_problem(str(domain), str(problem))
+    reader, pb = _up_problem(Path(domain), Path(problem))
     plan = reader.parse_plan_string(pb, format_plan(steps))
     validator = SequentialPlanValidator()
     validator.skip_checks = True
