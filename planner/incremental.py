@@ -19,6 +19,7 @@ path prefix' to v that the heuristic compares a prefix with, summarised once per
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -149,20 +150,55 @@ def jaccard_bits(a: int, b: int) -> float:
     return 1.0 - inter / (a.bit_count() + b.bit_count() - inter)
 
 
+class ExpectedSet:
+    """E(P_H) summarised once for scoring many candidates: the distinct action and link sets.
+
+    Expected plans often share their action set (the same moves in another order) or their links,
+    so `closest` computes dA per distinct action set and dC per distinct link set only.
+    """
+
+    def __init__(self, plans: Sequence[PathSummary]) -> None:
+        if not plans:
+            raise ValueError("no expected plan to compare with")
+        self.plans = tuple(plans)
+        action_sets = list(dict.fromkeys(p.actions for p in plans))
+        link_sets = list(dict.fromkeys(p.links for p in plans))
+        self.action_sets = tuple(action_sets)
+        self.link_sets = tuple(link_sets)
+        a_index = {a: i for i, a in enumerate(action_sets)}
+        l_index = {l: i for i, l in enumerate(link_sets)}
+        self.rows = tuple((a_index[p.actions], l_index[p.links], p.states) for p in plans)
+
+    def __len__(self) -> int:
+        return len(self.plans)
+
+
 def closest(space: FeatureSpace, candidate: PathSummary,
-            expected: Sequence[PathSummary]) -> tuple[tuple[float, float, float], int]:
+            expected: ExpectedSet) -> tuple[tuple[float, float, float], int]:
     """The distances to the distance-minimizing expected plan and its index, with
-    `planner.distances.best_expected`'s tie rule (first of the composites within 1e-12)."""
+    `planner.distances.best_expected`'s tie rule (first of the composites within 1e-12).
+
+    dS is skipped for an expected plan whose dA + dC alone cannot beat the best so far: in IEEE
+    arithmetic (dA + dC) + dS >= dA + dC for dS >= 0, so the skipped plan would not have been
+    chosen either, and the result is exactly that of the full comparison.
+    """
+    a, links, states = candidate.actions, candidate.links, candidate.states
+    das = [jaccard_bits(a, e) for e in expected.action_sets]
+    dcs = [jaccard_bits(links, e) for e in expected.link_sets]
     best: tuple[float, float, float] | None = None
     best_index = -1
-    best_composite = 0.0
-    for index, e in enumerate(expected):
-        d = space.distances(candidate, e)
-        composite = d[0] + d[1] + d[2]
-        if best is None or composite < best_composite - COMPOSITE_TIE_TOLERANCE:
-            best, best_index, best_composite = d, index, composite
-    if best is None:
-        raise ValueError("no expected plan to compare with")
+    limit = math.inf
+    for index, (ai, li, e_states) in enumerate(expected.rows):
+        da = das[ai]
+        dc = dcs[li]
+        if da + dc >= limit:
+            continue
+        ds = space.sequence_distance(states, e_states)
+        composite = da + dc + ds
+        if composite < limit:
+            best, best_index = (da, dc, ds), index
+            limit = composite - COMPOSITE_TIE_TOLERANCE
+    assert best is not None
     return best, best_index
 
 

@@ -44,7 +44,7 @@ import numpy as np
 from planner.compiled_model import CompiledModel
 from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_key
 from planner.errors import PlannerError
-from planner.incremental import FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest
+from planner.incremental import ExpectedSet, FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest
 from planner.mapping import IDENTITY, ActionMapping
 from planner.search.successors import SuccessorGenerator
 from planner.task import Task, iter_bits
@@ -189,8 +189,8 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
     robot, human, space = problem.robot, problem.human, problem.space
     scorer = _Scorer(problem.model)
     humans = HumanPaths(space, human, deadline)
-    expected = [space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan], goal=True)
-                for plan in problem.expected_plans]
+    expected = ExpectedSet([space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
+                                            goal=True) for plan in problem.expected_plans])
 
     actions = robot.actions
     cids = space.robot_ids
@@ -394,7 +394,7 @@ def _steps_of(robot: Task, node: _Node) -> tuple[str, ...]:
     return tuple(reversed(out))
 
 
-def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace, expected: list[PathSummary],
+def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace, expected: ExpectedSet,
                node: _Node, steps: list[tuple[int, int]], lbits: int, abits: int, mids: list[int],
                nodes: int, seconds: float) -> Candidate:
     """Score a goal prefix as a plan: its links plus those into `goal`, against every E(P_H) plan."""
