@@ -1,0 +1,20 @@
+; Lane change: move from the left lane l1 back to the right lane l2.
+(define (problem lane-change-right-1)
+  (:domain car)
+  (:objects
+    ego - car
+    l1 l2 - lane
+    s0 s1 s2 s3 - segment)
+  (:init
+    (autonomous ego)
+    (at ego s0 l1)
+    (next s0 s1)
+    (next s1 s2)
+    (next s2 s3)
+    (leftof l1 l2)
+    (= (total-cost) 0))
+  (:goal (and
+    (at ego s3 l2)
+    (not (leftlighton ego))
+    (not (rightlighton ego))))
+  (:metric minimize (total-cost)))

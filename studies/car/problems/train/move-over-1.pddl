@@ -1,0 +1,28 @@
+; Move-over: a police car is parked on the rightmost lane l3 at s3; the autonomous car,
+; in l3, moves over to the middle lane to pass it.
+(define (problem move-over-1)
+  (:domain car)
+  (:objects
+    ego police - car
+    l1 l2 l3 - lane
+    s0 s1 s2 s3 s4 - segment)
+  (:init
+    (autonomous ego)
+    (at ego s0 l3)
+    (next s0 s1)
+    (next s1 s2)
+    (next s2 s3)
+    (next s3 s4)
+    (leftof l1 l2)
+    (leftof l2 l3)
+    (policecar police)
+    (at police s3 l3)
+    (occupied s3 l3)
+    (hazard s2 l3)
+    (besideemergency s3 l2)
+    (= (total-cost) 0))
+  (:goal (and
+    (at ego s4 l2)
+    (not (leftlighton ego))
+    (not (rightlighton ego))))
+  (:metric minimize (total-cost)))
