@@ -1,5 +1,6 @@
-"""Fixtures for the web platform: a migrated temporary database, the app, a tiny study, and a
-participant driver that walks the flow through plain form posts (as a program would).
+"""Helpers for the web platform's tests: a tiny study, temporary databases, and a participant
+driver that walks the flow through plain form posts (as a program would). The fixtures built on
+them are in conftest.py; tests/browser imports this module too.
 
 The tiny study is the courier domain under tests/fixtures/tiny-study, built into an object
 with the attributes of `planner.study.Study` (the API documented in STUDY_API.md), so the
@@ -9,20 +10,14 @@ assignment and flow tests control k, n and the number of plans exactly.
 from __future__ import annotations
 
 import re
-import uuid
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import Engine
 
 from app.config import Settings
 from app.db import make_engine, make_session_factory, run_write
-from app.main import create_app
-from app.migrate import upgrade
 from app.services.importer import import_package
 from planner.pddl import parse_domain, parse_problem
 
@@ -150,13 +145,6 @@ def sqlite_settings(tmp_path: Path, **overrides: Any) -> Settings:
                     secret_key="test-secret-" + "x" * 40, **overrides)
 
 
-@pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    settings = sqlite_settings(tmp_path)
-    upgrade(settings)
-    return settings
-
-
 def postgres_available() -> bool:
     try:
         import psycopg
@@ -167,30 +155,6 @@ def postgres_available() -> bool:
         return False
 
 
-@pytest.fixture
-def pg_url() -> Iterator[str]:
-    """A throwaway PostgreSQL database on the local server (created here, dropped after)."""
-    if not postgres_available():
-        pytest.skip("PostgreSQL not reachable at 127.0.0.1:5432 (user postgres, db test)")
-    import psycopg
-
-    name = f"explicable_test_{uuid.uuid4().hex[:12]}"
-    with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
-        conn.execute(f'CREATE DATABASE "{name}"')
-    try:
-        yield f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
-    finally:
-        with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
-            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-
-
-@pytest.fixture
-def pg_settings(pg_url: str) -> Settings:
-    settings = Settings(environment="test", database_url=pg_url, secret_key="test-secret-" + "x" * 40)
-    upgrade(settings)
-    return settings
-
-
 def import_into(settings: Settings, package: TinyStudy) -> None:
     engine = make_engine(settings)
     try:
@@ -198,19 +162,6 @@ def import_into(settings: Settings, package: TinyStudy) -> None:
             run_write(session, lambda s: import_package(s, package))  # type: ignore[arg-type]
     finally:
         engine.dispose()
-
-
-@pytest.fixture
-def engine(settings: Settings) -> Iterator[Engine]:
-    engine = make_engine(settings)
-    yield engine
-    engine.dispose()
-
-
-@pytest.fixture
-def client(settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(settings), follow_redirects=False) as client:
-        yield client
 
 
 # --- a participant who drives the forms -------------------------------------------------------

@@ -1,0 +1,66 @@
+"""Fixtures for tests/app: a migrated temporary SQLite database, a throwaway PostgreSQL
+database, an engine on it, and a TestClient of the app on it."""
+
+from __future__ import annotations
+
+import sys
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import Engine
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from webtest_support import postgres_available, sqlite_settings  # noqa: E402
+
+from app.config import Settings  # noqa: E402
+from app.db import make_engine  # noqa: E402
+from app.main import create_app  # noqa: E402
+from app.migrate import upgrade  # noqa: E402
+
+
+@pytest.fixture
+def settings(tmp_path: Path) -> Settings:
+    settings = sqlite_settings(tmp_path)
+    upgrade(settings)
+    return settings
+
+
+@pytest.fixture
+def pg_url() -> Iterator[str]:
+    """A throwaway PostgreSQL database on the local server (created here, dropped after)."""
+    if not postgres_available():
+        pytest.skip("PostgreSQL not reachable at 127.0.0.1:5432 (user postgres, db test)")
+    import psycopg
+
+    name = f"explicable_test_{uuid.uuid4().hex[:12]}"
+    with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
+        conn.execute(f'CREATE DATABASE "{name}"')
+    try:
+        yield f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
+    finally:
+        with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+@pytest.fixture
+def pg_settings(pg_url: str) -> Settings:
+    settings = Settings(environment="test", database_url=pg_url, secret_key="test-secret-" + "x" * 40)
+    upgrade(settings)
+    return settings
+
+
+@pytest.fixture
+def engine(settings: Settings) -> Iterator[Engine]:
+    engine = make_engine(settings)
+    yield engine
+    engine.dispose()
+
+
+@pytest.fixture
+def client(settings: Settings) -> Iterator[TestClient]:
+    with TestClient(create_app(settings), follow_redirects=False) as client:
+        yield client
