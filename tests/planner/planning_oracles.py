@@ -58,14 +58,17 @@ def symk_all_optimal(domain: Path, problem: Path, *, max_plans: int = 100000,
                      timeout: float = 60.0) -> set[tuple[str, ...]]:
     """Every cost-optimal loopless plan by SymK (`symq_bd`, quality 1.0, simple plans).
 
-    `--keep-unimportant-variables` goes to the translator: without it SymK drops variables
-    that do not matter for the goal and so merges plans that differ only in them."""
+    `--keep-unimportant-variables` goes to the translator AND to SymK's preprocessor: without it
+    either drops variables that do not matter for the goal (a light toggled for free), and so
+    merges plans that differ only in them (the corridor task finds 1 plan instead of 8).
+    Beware: like Fast Downward, SymK ignores action costs when the problem has no `:metric`."""
     driver = _package_dir("up_symk") / "symk" / "fast-downward.py"
     with tempfile.TemporaryDirectory() as tmp:
         search = (f"symq_bd(simple=true,plan_selection=top_k(num_plans={max_plans},dump_plans=false),"
                   "quality=1.0)")
         out = subprocess.run([sys.executable, str(driver), "--plan-file", "plan", str(domain), str(problem),
                               "--translate-options", "--keep-unimportant-variables",
+                              "--preprocess-options", "--keep-unimportant-variables",
                               "--search-options", "--search", search],
                              cwd=tmp, capture_output=True, text=True, timeout=timeout)
         if out.returncode != 0:
