@@ -60,3 +60,16 @@ def upgrade(settings: Settings, revision: str = "head") -> MigrationStatus:
         return migration_status(engine)
     finally:
         engine.dispose()
+
+
+def downgrade(settings: Settings, revision: str) -> MigrationStatus:
+    """Take the database back to `revision` ("base" drops every table the migrations made)."""
+    engine = make_engine(settings)
+    try:
+        config = alembic_config()
+        with engine.begin() as conn:
+            config.attributes["connection"] = conn
+            command.downgrade(config, revision)
+        return migration_status(engine)
+    finally:
+        engine.dispose()
