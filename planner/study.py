@@ -1,0 +1,485 @@
+"""Load and validate a study package: one folder holding everything a study of explicability needs.
+
+Layout (documented for researchers in README.md, "Study packages"):
+
+    study.toml           name, description, instructions, consent, threshold, [settings]
+    robot.pddl           M_R, the robot's own model
+    human.pddl           M_H as the domain modeller wrote it before the questionnaire
+    mapping.toml         M_H action schema -> M_R schema(s)            (optional: identity)
+    questionnaire.toml   [[questions]] with the M_H edits of each answer  (optional: none)
+    problems/train/*.pddl, problems/test/*.pddl   the split is the folder
+    plans/*.plan         candidate robot plans, `<problem>.<label>.plan`, IPC format (optional)
+
+`load_study` checks everything a study run would otherwise trip over later: both models and every
+problem parse (problems against both models), the mapping names real schemas, every answer's
+edits apply to the base M_H (alone, and together with every answer of every other question), and
+every shipped plan is a valid M_R plan of its problem. Faults raise `StudyError` naming the file
+(and the question for questionnaire faults) or `PDDLError` with file, line and column.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Literal
+
+from planner.aggregate import DEFAULT_THRESHOLD, aggregate, check_threshold, winning_edits
+from planner.edits import EDIT_OPS, Edit, EditOp, apply_edits
+from planner.errors import MappingError, PlanFormatError, StudyError
+from planner.grounding import ground
+from planner.mapping import ActionMapping, parse_mapping
+from planner.pddl.model import Domain, Problem
+from planner.pddl.parser import parse_domain, parse_problem
+from planner.plans import parse_plan
+from planner.validate import validate
+
+__all__ = [
+    "AnswerOption", "CandidatePlan", "Edit", "EditOp", "Question", "RENDERERS", "SPLITS", "Study",
+    "StudyProblem", "StudySettings", "human_model", "load_study", "mapping_for", "reference_human",
+]
+
+SPLITS = ("train", "test")
+RENDERERS = ("car", "delivery", "generic")
+
+
+@dataclass(frozen=True)
+class AnswerOption:
+    value: str                  # "yes"/"no" for yes_no; the option id for choice
+    label: str                  # shown to participants
+    edits: tuple[Edit, ...]
+
+
+@dataclass(frozen=True)
+class Question:
+    id: str                     # e.g. "q1"
+    text: str
+    kind: Literal["yes_no", "choice"]
+    options: tuple[AnswerOption, ...]   # exactly two
+
+    def option(self, value: str) -> AnswerOption:
+        for o in self.options:
+            if o.value == value:
+                return o
+        raise StudyError(f"question '{self.id}' has no option '{value}'")
+
+
+@dataclass(frozen=True)
+class StudyProblem:
+    name: str                   # file stem, e.g. "lane-change-1"
+    split: Literal["train", "test"]
+    path: Path
+    text: str                   # the PDDL source as shipped
+    problem: Problem            # parsed against the robot domain
+
+
+@dataclass(frozen=True)
+class CandidatePlan:
+    id: str                     # unique within the study, e.g. "lane-change-1.explicable"
+    problem: str                # StudyProblem.name
+    steps: tuple[str, ...]      # "name arg1 arg2" lower-case
+    path: Path
+    text: str
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    plans_per_participant: int = 8
+    participants_per_plan: int = 4
+    lease_minutes: int = 30
+    completion_code: str | None = None
+    redirect_url: str | None = None
+    renderer: str = "generic"   # "car", "delivery" or "generic": which SVG renderer draws plans
+
+
+@dataclass(frozen=True)
+class Study:
+    slug: str                   # folder name, e.g. "car"; used in URLs /s/{slug}
+    name: str
+    description: str
+    instructions: str           # shown to participants before labelling
+    consent: str                # consent text
+    threshold: float            # aggregation threshold, default 0.7
+    settings: StudySettings
+    root: Path
+    robot_text: str
+    human_text: str
+    robot: Domain
+    human: Domain
+    mapping: ActionMapping      # planner.mapping.ActionMapping
+    mapping_text: str
+    problems: tuple[StudyProblem, ...]
+    questionnaire: tuple[Question, ...]
+    questionnaire_text: str
+    plans: tuple[CandidatePlan, ...]
+    # Published answer counts (questionnaire.toml `reference_tally`): question id -> option -> n.
+    reference_tally: Mapping[str, Mapping[str, int]] = field(default_factory=lambda: MappingProxyType({}))
+
+    def problem(self, name: str) -> StudyProblem:
+        for p in self.problems:
+            if p.name == name:
+                return p
+        raise StudyError(f"study '{self.slug}' has no problem '{name}'")
+
+    def plans_for(self, problem: str) -> tuple[CandidatePlan, ...]:
+        return tuple(p for p in self.plans if p.problem == problem)
+
+
+STUDY_KEYS = {"name", "description", "instructions", "consent", "threshold", "settings"}
+SETTINGS_KEYS = {"plans_per_participant", "participants_per_plan", "lease_minutes", "completion_code",
+                 "redirect_url", "renderer"}
+QUESTION_KEYS = {"id", "text", "kind", "options", "reference_tally"}
+OPTION_KEYS = {"value", "label", "edits"}
+EDIT_KEYS = {"op", "action", "literal", "cost", "pddl"}
+
+
+def load_study(path: str | Path) -> Study:
+    """Load the study package in folder `path`; see the module docstring for what is checked."""
+    root = Path(path)
+    if not root.is_dir():
+        raise StudyError(f"{root}: not a study folder (expected a directory with study.toml)")
+    meta_path = root / "study.toml"
+    meta = _toml(meta_path, required=True)
+    _no_unknown(meta, STUDY_KEYS, str(meta_path))
+    name = _string(meta, "name", meta_path, required=True)
+    threshold = meta.get("threshold", DEFAULT_THRESHOLD)
+    try:
+        check_threshold(threshold)
+    except StudyError as exc:
+        raise StudyError(f"{meta_path}: {exc}") from None
+    settings = _settings(meta.get("settings", {}), meta_path)
+
+    robot_text, robot = _domain(root / "robot.pddl")
+    human_text, human = _domain(root / "human.pddl")
+    if robot.name != human.name:
+        raise StudyError(f"{root / 'human.pddl'}: domain '{human.name}' must have the robot model's name "
+                         f"'{robot.name}', because both models read the same problem files")
+
+    q_path = root / "questionnaire.toml"
+    q_text = _read(q_path) if q_path.exists() else ""
+    questions, reference = _questionnaire(tomllib_loads(q_text, q_path), q_path, human)
+
+    m_path = root / "mapping.toml"
+    mapping_text = _read(m_path) if m_path.exists() else ""
+    mapping = _mapping(mapping_text, m_path, robot, human, questions)
+
+    problems = _problems(root / "problems", robot, human)
+    plans = _plans(root / "plans", robot, problems)
+
+    return Study(
+        slug=root.resolve().name, name=name,
+        description=_string(meta, "description", meta_path),
+        instructions=_string(meta, "instructions", meta_path),
+        consent=_string(meta, "consent", meta_path),
+        threshold=float(threshold), settings=settings, root=root,
+        robot_text=robot_text, human_text=human_text, robot=robot, human=human,
+        mapping=mapping, mapping_text=mapping_text, problems=problems,
+        questionnaire=questions, questionnaire_text=q_text, plans=plans,
+        reference_tally=MappingProxyType({k: MappingProxyType(v) for k, v in reference.items()}),
+    )
+
+
+def human_model(study: Study, answers: Mapping[str, str]) -> Domain:
+    """The base M_H with the edits of the given answers (question id -> option value) applied,
+    in questionnaire order. Questions without an answer keep the base model's assumption."""
+    unknown = set(answers) - {q.id for q in study.questionnaire}
+    if unknown:
+        raise StudyError(f"study '{study.slug}': unknown question(s) {', '.join(sorted(unknown))}")
+    edits: list[Edit] = []
+    for q in study.questionnaire:
+        if q.id in answers:
+            edits.extend(q.option(answers[q.id]).edits)
+    return apply_edits(study.human, edits)
+
+
+def reference_human(study: Study) -> tuple[Domain, tuple[str, ...]]:
+    """M_H after the published answers (`reference_tally`) at the study's threshold, and the ids
+    of the questions whose answers were applied. Without a reference tally: the base M_H."""
+    if not study.reference_tally:
+        return study.human, ()
+    result = aggregate(study.questionnaire, study.reference_tally, study.threshold)
+    return apply_edits(study.human, winning_edits(study.questionnaire, result)), result.kept()
+
+
+def mapping_for(mapping: ActionMapping, human: Domain) -> ActionMapping:
+    """The mapping restricted to entries whose human schema exists in `human`.
+
+    A study's mapping serves every version of M_H its questionnaire can produce: an entry such as
+    waitatstopsign <- waitatstopsign1..3 only applies once an answer has added waitatstopsign;
+    before that the base M_H has the robot's own schemas and the robot names must stay as they are.
+    """
+    return ActionMapping({r: h for r, h in mapping.robot_to_human.items() if human.action(h) is not None})
+
+
+# ---------------------------------------------------------------------------------- reading files
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise StudyError(f"{path}: missing (every study needs it)") from None
+    except UnicodeDecodeError:
+        raise StudyError(f"{path}: not UTF-8 text") from None
+    except OSError as exc:
+        raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def tomllib_loads(text: str, path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(f"{path}: {exc}") from None
+
+
+def _toml(path: Path, required: bool) -> dict[str, Any]:
+    if not required and not path.exists():
+        return {}
+    return tomllib_loads(_read(path), path)
+
+
+def _no_unknown(table: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise StudyError(f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _string(table: Mapping[str, Any], key: str, where: Path | str, required: bool = False) -> str:
+    value = table.get(key)
+    if value is None:
+        if required:
+            raise StudyError(f"{where}: '{key}' is required")
+        return ""
+    if not isinstance(value, str) or (required and not value.strip()):
+        raise StudyError(f"{where}: '{key}' must be a non-empty string")
+    return value.strip()
+
+
+def _settings(table: Any, where: Path) -> StudySettings:
+    if not isinstance(table, dict):
+        raise StudyError(f"{where}: [settings] must be a table")
+    _no_unknown(table, SETTINGS_KEYS, f"{where} [settings]")
+    defaults = StudySettings()
+    values: dict[str, Any] = {}
+    for key in ("plans_per_participant", "participants_per_plan", "lease_minutes"):
+        v = table.get(key, getattr(defaults, key))
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise StudyError(f"{where} [settings]: '{key}' must be a positive integer, got {v!r}")
+        values[key] = v
+    for key in ("completion_code", "redirect_url"):
+        v = table.get(key)
+        if v is not None and (not isinstance(v, str) or not v.strip()):
+            raise StudyError(f"{where} [settings]: '{key}' must be a non-empty string when given")
+        values[key] = v
+    url = values["redirect_url"]
+    if url is not None and not url.startswith(("http://", "https://")):
+        raise StudyError(f"{where} [settings]: 'redirect_url' must start with http:// or https://")
+    renderer = table.get("renderer", defaults.renderer)
+    if renderer not in RENDERERS:
+        raise StudyError(f"{where} [settings]: 'renderer' must be one of {', '.join(RENDERERS)}, got {renderer!r}")
+    values["renderer"] = renderer
+    return StudySettings(**values)
+
+
+def _domain(path: Path) -> tuple[str, Domain]:
+    text = _read(path)
+    return text, parse_domain(text, str(path))
+
+
+# ---------------------------------------------------------------------------------- questionnaire
+
+def _questionnaire(data: dict[str, Any], path: Path, human: Domain) -> tuple[
+        tuple[Question, ...], dict[str, dict[str, int]]]:
+    _no_unknown(data, {"questions"}, str(path))
+    raw = data.get("questions", [])
+    if not isinstance(raw, list):
+        raise StudyError(f"{path}: 'questions' must be an array of tables ([[questions]])")
+    questions: list[Question] = []
+    reference: dict[str, dict[str, int]] = {}
+    for n, item in enumerate(raw, start=1):
+        question, tally = _question(item, path, n)
+        if any(q.id == question.id for q in questions):
+            raise StudyError(f"{path}: question id '{question.id}' is used twice")
+        questions.append(question)
+        if tally is not None:
+            reference[question.id] = tally
+    _check_edits(questions, path, human)
+    return tuple(questions), reference
+
+
+def _question(item: Any, path: Path, n: int) -> tuple[Question, dict[str, int] | None]:
+    if not isinstance(item, dict):
+        raise StudyError(f"{path}: question {n} must be a table")
+    qid = item.get("id")
+    if not isinstance(qid, str) or not qid.strip():
+        raise StudyError(f"{path}: question {n}: 'id' must be a non-empty string")
+    where = f"{path}: {qid}"
+    _no_unknown(item, QUESTION_KEYS, where)
+    text = _string(item, "text", where, required=True)
+    kind = item.get("kind")
+    if kind not in ("yes_no", "choice"):
+        raise StudyError(f"{where}: 'kind' must be \"yes_no\" or \"choice\", got {kind!r}")
+    raw_options = item.get("options")
+    if not isinstance(raw_options, list) or len(raw_options) != 2:
+        raise StudyError(f"{where}: needs exactly two [[questions.options]]")
+    options = tuple(_option(o, kind, where) for o in raw_options)
+    values = [o.value for o in options]
+    if len(set(values)) != 2:
+        raise StudyError(f"{where}: the two options need different values")
+    if kind == "yes_no" and values != ["yes", "no"]:
+        raise StudyError(f"{where}: a yes_no question's options are \"yes\" then \"no\", got {values}")
+    tally = item.get("reference_tally")
+    if tally is not None:
+        if not isinstance(tally, dict) or set(tally) - set(values):
+            raise StudyError(f"{where}: 'reference_tally' must map option values ({', '.join(values)}) "
+                             "to counts")
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in tally.values()):
+            raise StudyError(f"{where}: 'reference_tally' counts must be non-negative integers")
+    return Question(qid, text, kind, options), tally
+
+
+def _option(item: Any, kind: str, where: str) -> AnswerOption:
+    if not isinstance(item, dict):
+        raise StudyError(f"{where}: each option must be a table")
+    value = item.get("value")
+    if not isinstance(value, str) or not value.strip():
+        raise StudyError(f"{where}: each option needs a non-empty 'value'")
+    where = f"{where} ({value})"
+    _no_unknown(item, OPTION_KEYS, where)
+    label = item.get("label")
+    if label is None and kind == "yes_no":
+        label = value.capitalize()
+    if not isinstance(label, str) or not label.strip():
+        raise StudyError(f"{where}: 'label' must be a non-empty string")
+    raw_edits = item.get("edits", [])
+    if not isinstance(raw_edits, list):
+        raise StudyError(f"{where}: 'edits' must be an array of inline tables")
+    edits = []
+    for k, e in enumerate(raw_edits, start=1):
+        if not isinstance(e, dict):
+            raise StudyError(f"{where}: edit {k} must be an inline table such as "
+                             "{ op = \"add_precondition\", action = \"a\", literal = \"(p ?x)\" }")
+        _no_unknown(e, EDIT_KEYS, f"{where} edit {k}")
+        if e.get("op") not in EDIT_OPS:
+            raise StudyError(f"{where} edit {k}: 'op' must be one of {', '.join(EDIT_OPS)}, got {e.get('op')!r}")
+        if not isinstance(e.get("action"), str):
+            raise StudyError(f"{where} edit {k}: 'action' must be an action schema name")
+        try:
+            edits.append(Edit(op=e["op"], action=e["action"].lower(), literal=e.get("literal"),
+                              cost=e.get("cost"), pddl=e.get("pddl")))
+        except StudyError as exc:
+            raise StudyError(f"{where} edit {k}: {exc}") from None
+    return AnswerOption(value, label.strip(), tuple(edits))
+
+
+def _check_edits(questions: list[Question], path: Path, human: Domain) -> None:
+    """Every answer's edits must apply to the base M_H alone, and together with any answer of any
+    other question (answers are aggregated independently, so any combination can be kept)."""
+    labelled = [(f"{q.id} ({o.value})", o.edits) for q in questions for o in q.options]
+    applied: dict[str, Domain] = {}
+    for label, edits in labelled:
+        try:
+            applied[label] = apply_edits(human, edits)
+        except StudyError as exc:
+            raise StudyError(f"{path}: {label}: {exc}") from None
+    for i, q in enumerate(questions):
+        for o in q.options:
+            first = f"{q.id} ({o.value})"
+            for later in questions[i + 1:]:
+                for other in later.options:
+                    if not other.edits:
+                        continue
+                    try:
+                        apply_edits(applied[first], other.edits)
+                    except StudyError as exc:
+                        raise StudyError(f"{path}: {later.id} ({other.value}) cannot be combined with "
+                                         f"{first}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------------- mapping
+
+def _mapping(text: str, path: Path, robot: Domain, human: Domain, questions: tuple[Question, ...]) -> ActionMapping:
+    if not text:
+        return ActionMapping()
+    try:
+        mapping = parse_mapping(text, str(path))
+    except MappingError as exc:
+        raise StudyError(str(exc)) from None
+    # The human schemas a mapping may name: the base M_H's and those some answer adds.
+    human_params = {a.name: len(a.parameters) for a in human.actions}
+    for q in questions:
+        for o in q.options:
+            added = [e.action for e in o.edits if e.op == "add_action"]
+            if added:
+                edited = apply_edits(human, o.edits)  # known to apply: _check_edits ran first
+                for name in added:
+                    action = edited.action(name)
+                    if action is not None:
+                        human_params[name] = len(action.parameters)
+    for r, h in mapping.robot_to_human.items():
+        ra = robot.action(r)
+        if ra is None:
+            raise StudyError(f"{path}: robot action '{r}' (mapped from '{h}') is not in robot.pddl")
+        if h not in human_params:
+            raise StudyError(f"{path}: human action '{h}' is neither in human.pddl nor added by an answer "
+                             "of questionnaire.toml")
+        if human_params[h] != len(ra.parameters):
+            raise StudyError(f"{path}: '{h}' takes {human_params[h]} parameter(s) but robot action '{r}' "
+                             f"takes {len(ra.parameters)}")
+    return mapping
+
+
+# ---------------------------------------------------------------------------------- problems, plans
+
+def _problems(folder: Path, robot: Domain, human: Domain) -> tuple[StudyProblem, ...]:
+    if not folder.is_dir():
+        raise StudyError(f"{folder}: missing (put problems in problems/train/ and problems/test/)")
+    for entry in sorted(folder.iterdir()):
+        if entry.is_file() or (entry.is_dir() and entry.name not in SPLITS):
+            raise StudyError(f"{entry}: problems go in problems/train/ or problems/test/")
+    problems: list[StudyProblem] = []
+    for split in SPLITS:
+        sub = folder / split
+        if not sub.is_dir():
+            continue
+        for p in sorted(sub.iterdir()):
+            if p.suffix != ".pddl" or not p.is_file():
+                raise StudyError(f"{p}: only .pddl problem files belong in {sub}")
+            if any(q.name == p.stem for q in problems):
+                raise StudyError(f"{p}: a problem named '{p.stem}' already exists in another split")
+            text = _read(p)
+            problem = parse_problem(text, str(p), robot)
+            parse_problem(text, str(p), human)  # the same objects and facts must make sense to M_H
+            problems.append(StudyProblem(p.stem, split, p, text, problem))  # type: ignore[arg-type]
+    if not problems:
+        raise StudyError(f"{folder}: no problems (expected .pddl files in problems/train/ or problems/test/)")
+    return tuple(problems)
+
+
+def _plans(folder: Path, robot: Domain, problems: tuple[StudyProblem, ...]) -> tuple[CandidatePlan, ...]:
+    if not folder.exists():
+        return ()
+    by_name = {p.name: p for p in problems}
+    tasks: dict[str, Any] = {}
+    plans: list[CandidatePlan] = []
+    for path in sorted(folder.iterdir()):
+        if path.suffix != ".plan" or not path.is_file():
+            raise StudyError(f"{path}: plans/ holds only '<problem>.<label>.plan' files")
+        problem_name = path.stem.split(".", 1)[0]
+        if problem_name not in by_name or "." not in path.stem:
+            raise StudyError(f"{path}: a plan file is named '<problem>.<label>.plan' after one of the "
+                             f"study's problems; '{problem_name}' is not one")
+        text = _read(path)
+        try:
+            steps = parse_plan(text, str(path))
+        except PlanFormatError as exc:
+            raise StudyError(str(exc)) from None
+        task = tasks.get(problem_name)
+        if task is None:
+            task = tasks[problem_name] = ground(robot, by_name[problem_name].problem)
+        result = validate(task, steps)
+        if not result.valid:
+            raise StudyError(f"{path}: not a valid robot plan for '{problem_name}': {result.message}")
+        plans.append(CandidatePlan(path.stem, problem_name, tuple(result.steps), path, text))
+    return tuple(plans)
