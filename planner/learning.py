@@ -95,12 +95,12 @@ def default_grids(seed: int = 0) -> dict[str, tuple[Any, dict[str, list[Any]]]]:
         "ridge": (Ridge(random_state=seed), {"alpha": [0.01, 0.1, 1.0, 10.0, 100.0]}),
         "adaboost": (
             AdaBoostRegressor(estimator=DecisionTreeRegressor(random_state=seed), random_state=seed),
-            {"n_estimators": [25, 75], "estimator__max_depth": [2, 4],
+            {"n_estimators": [10, 50], "estimator__max_depth": [2, 4],
              "estimator__min_samples_split": [2, 10]}),
         "decision_tree": (DecisionTreeRegressor(random_state=seed),
                           {"max_depth": [2, 3, 4, 6, None], "min_samples_split": [2, 5, 10]}),
         "random_forest": (RandomForestRegressor(random_state=seed),
-                          {"n_estimators": [25, 75], "max_depth": [3, None],
+                          {"n_estimators": [10, 50], "max_depth": [3, None],
                            "min_samples_split": [2, 5, 10]}),
     }
 
