@@ -1,4 +1,4 @@
-; Lane change past a pedestrian standing at the left kerb of lane l1 at s2.
+; Lane change with a pedestrian standing at the right kerb of lane l2 at s2.
 (define (problem lane-change-pedestrian-1)
   (:domain car)
   (:objects
@@ -12,8 +12,8 @@
     (next s1 s2)
     (next s2 s3)
     (leftof l1 l2)
-    (pedestrian s2 l1)
-    (hazard s2 l1)
+    (pedestrian s2 l2)
+    (hazard s2 l2)
     (= (total-cost) 0))
   (:goal (and
     (at ego s3 l1)

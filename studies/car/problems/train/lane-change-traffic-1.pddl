@@ -1,5 +1,5 @@
-; Lane change in traffic: a car drives in the left lane beside the autonomous car;
-; the lane change to l1 has to wait until the car is passed.
+; Lane change in traffic: a car drives in the left lane l1 at s2; the lane change to l1
+; has to wait until the autonomous car has passed it.
 (define (problem lane-change-traffic-1)
   (:domain car)
   (:objects
@@ -14,8 +14,8 @@
     (next s2 s3)
     (leftof l1 l2)
     (leftof l2 l3)
-    (at c1 s1 l1)
-    (occupied s1 l1)
+    (at c1 s2 l1)
+    (occupied s2 l1)
     (= (total-cost) 0))
   (:goal (and
     (at ego s3 l1)
