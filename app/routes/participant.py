@@ -27,7 +27,7 @@ from app.deps import (
     participant_cookie,
 )
 from app.errors import InvalidInput
-from app.models import Assignment, Label, Participant, Study, StepShown, StudyVersion, utcnow
+from app.models import Assignment, Label, Participant, StepShown, Study, StudyVersion, utcnow
 from app.security import anonymous_id, check_form_token, issue_form_token, new_secret
 from app.services import flow
 from app.services.wording import describe_action, describe_atom
@@ -193,6 +193,10 @@ def start(study: StudyDep, participant: ParticipantFormDep, session: SessionDep)
 # --- plans -------------------------------------------------------------------------------------
 
 
+def _predicate(atom: str) -> str:
+    return atom.strip("()").split(" ", 1)[0]
+
+
 def renderer_name(version: StudyVersion) -> str:
     """The study's renderer if static/js/renderers/ has it, else the generic one."""
     name = str(version.settings.get("renderer") or "generic")
@@ -208,6 +212,8 @@ def _plan_context(session: Session, study: Study, participant: Participant, assi
     shown = {r.step: r for r in session.scalars(select(StepShown).where(StepShown.assignment_id == assignment.id))}
     labels = {r.step: r.value for r in session.scalars(select(Label).where(Label.assignment_id == assignment.id))}
     frames = plan.animation["steps"]
+    # Facts no action changes (the road map) go in a folded list; older imports lack "fluents".
+    fluents = set(plan.animation.get("fluents") or {_predicate(a) for a in plan.animation["initial"]})
     rows = [{
         "step": k, "action": frame["action"], "words": describe_action(frame["action"]),
         "shown": k in shown, "label": labels.get(k),
@@ -223,7 +229,10 @@ def _plan_context(session: Session, study: Study, participant: Participant, assi
         "study": study, "version": version, "assignment": assignment, "plan": plan, "rows": rows,
         "renderer": renderer, "next_unshown": next_unshown, "progress": progress, "position": position,
         "focus_step": focus_step,
-        "initial_words": [describe_atom(a, renderer) for a in plan.animation["initial"]],
+        "initial_words": [describe_atom(a, renderer) for a in plan.animation["initial"]
+                          if _predicate(a) in fluents],
+        "static_words": [describe_atom(a, renderer) for a in plan.animation["initial"]
+                         if _predicate(a) not in fluents],
         "goal_words": [describe_atom(a, renderer) for a in plan.animation["goal"]],
         "all_labelled": all(r["label"] is not None for r in rows),
         "player": {

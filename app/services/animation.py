@@ -32,8 +32,10 @@ def plan_animation(domain: Domain, problem: Problem, steps: Sequence[str], *, so
             "deleted": task.atom_names(before & ~after),
         })
     objects = {p.name: p.type for p in (*domain.constants, *problem.objects)}
+    changing = sorted({atom.predicate for a in domain.actions for atom in (*a.add_effects, *a.del_effects)})
     animation = {
         "initial": task.atom_names(task.init),
+        "fluents": changing,
         "goal": [str(literal) for literal in problem.goal],
         "objects": objects,
         "steps": frames,

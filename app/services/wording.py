@@ -8,7 +8,41 @@ from __future__ import annotations
 
 import re
 
-PHRASEBOOKS: dict[str, dict[str, str]] = {"generic": {}}
+CAR = {
+    "autonomous": "{0} is the autonomous car",
+    "policecar": "{0} is a police car",
+    "at": "{0} is at {1} in lane {2}",
+    "next": "{1} comes after {0}",
+    "leftof": "lane {0} is left of lane {1}",
+    "occupied": "{0} in lane {1} is blocked",
+    "hazard": "hazard at {0} in lane {1}",
+    "pedestrian": "a pedestrian at {0}, lane {1}",
+    "besideemergency": "{0} in lane {1} is beside an emergency vehicle",
+    "speedlimit": "low speed limit at {0} in lane {1}",
+    "parkingspot": "free parking space at {0} in lane {1}",
+    "stopallowed": "stopping is allowed at {0} in lane {1}",
+    "leftlighton": "{0}'s left turn signal is on",
+    "rightlighton": "{0}'s right turn signal is on",
+    "squeezingleft": "{0} is a third of the way into the lane on its left",
+    "squeezingleft2": "{0} is two thirds of the way into the lane on its left",
+    "squeezingright": "{0} is a third of the way into the lane on its right",
+    "squeezingright2": "{0} is two thirds of the way into the lane on its right",
+    "slow": "{0} is driving slowly",
+    "stopped": "{0} is stopped",
+    "stopsign": "stop sign at {0} in lane {1}",
+    "straight": "straight on from {0} ({1}) leads to {2} ({3})",
+    "leftturn": "turning left from {0} ({1}) leads to {2} ({3})",
+    "rightturn": "turning right from {0} ({1}) leads to {2} ({3})",
+    "waiting1": "{0} has waited at the stop sign once",
+    "waiting2": "{0} has waited at the stop sign twice",
+    "waiting3": "{0} has waited at the stop sign three times",
+    "clock": "the time is {0}",
+    "nexttick": "{1} comes after {0}",
+    "clearedfor": "from {1} on, every car with priority over {0} has crossed",
+    "crossesat": "{0} crosses at {1}",
+}
+
+PHRASEBOOKS: dict[str, dict[str, str]] = {"generic": {}, "car": CAR}
 
 
 def _split(atom: str) -> tuple[bool, str, list[str]]:

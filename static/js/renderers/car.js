@@ -272,12 +272,13 @@
       }
       if (ego) {
         var waited = ["waiting1", "waiting2", "waiting3"].filter(function (w) { return A.has(state, w, name); }).length;
-        var bx = p.x + 70, by = p.y;
+        var bx = CX + HALF + 150, by = CY + HALF + 70;
         var g = S.el("g", { "class": "wait-dots" }, svg);
-        S.text("waited", { x: bx - 22, y: by - 16, "class": "axis" }, g);
-        for (var i = 0; i < 3; i++) S.el("circle", { cx: bx - 14 + i * 16, cy: by, r: 6, "class": i < waited ? "dot on" : "dot" }, g);
-        if (A.has(state, "stopped", name)) badge(svg, p.x - 80, p.y, "stopped", "bad");
-        else if (A.has(state, "slow", name)) badge(svg, p.x - 80, p.y, "slow", "calm");
+        S.el("rect", { x: bx - 62, y: by - 18, width: 150, height: 36, rx: 8, "class": "wait-box" }, g);
+        S.text("waited", { x: bx - 50, y: by + 5, "class": "axis" }, g);
+        for (var i = 0; i < 3; i++) S.el("circle", { cx: bx + 14 + i * 22, cy: by, r: 7, "class": i < waited ? "dot on" : "dot" }, g);
+        if (A.has(state, "stopped", name)) badge(svg, p.x, p.y + 46, "stopped", "bad");
+        else if (A.has(state, "slow", name)) badge(svg, p.x, p.y + 46, "slow", "calm");
       }
     });
     // clock
