@@ -105,16 +105,20 @@ def _symk_plans(domain: str, problem: str, max_cost: int) -> set[tuple[str, ...]
         d, p = Path(tmp, "domain.pddl"), Path(tmp, "problem.pddl")
         d.write_text(domain)
         p.write_text(problem)
-        # SymK's bound is inclusive: plans of cost <= bound (checked: cost-9 plans at bound=9).
-        search = f"symk_bd(simple=true,plan_selection=top_k(num_plans=10000000,dump_plans=true),bound={max_cost})"
+        # SymK's bound: every plan of cost < bound, plus SOME of cost == bound (those its last layer
+        # reconstructs): on the 4x3 grid bound=10 gives 9517 of the 10908 plans of cost <= 10. So ask
+        # for cost < C + 1 and drop the extras of cost C + 1 it reports.
+        search = ("symk_bd(simple=true,plan_selection=top_k(num_plans=10000000,dump_plans=true),"
+                  f"bound={max_cost + 1})")
         run = subprocess.run([sys.executable, str(driver), "--plan-file", "plan", str(d), str(p), "--search", search],
                              cwd=tmp, capture_output=True, text=True, timeout=300)
         assert run.returncode == 0, run.stdout[-2000:]
         plans = set()
         for f in Path(tmp).glob("plan*"):
-            steps = [line.strip()[1:-1].strip() for line in f.read_text().splitlines()
-                     if line.strip().startswith("(")]
-            plans.add(tuple(steps))
+            lines = f.read_text().splitlines()
+            cost = int(next(line for line in lines if line.startswith("; cost")).split("=")[1].split()[0])
+            if cost <= max_cost:
+                plans.add(tuple(line.strip()[1:-1].strip() for line in lines if line.strip().startswith("(")))
         return plans
 
 

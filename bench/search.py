@@ -1,0 +1,286 @@
+"""Reconciliation search speed: the compiled, incremental search against the naive one, and SymK.
+
+    .venv/bin/python bench/search.py [--repeats 3] [--naive-nodes 3000] [--skip-symk]
+
+For each problem it prints, as medians over `--repeats` runs in this one process:
+- the search (planner.reconcile): nodes expanded per second, heuristic evaluations per second,
+  peak traced memory of one run (tracemalloc, in a separate run: tracing slows Python down);
+- the naive search: the same Algorithm 1 with the same order (h, then generation order) but the
+  textbook heuristic: per node the whole prefix is re-traced with planner.distances, compared with
+  its M_H prefix', and scikit-learn's `predict` is called once (candidates: `distances.features`
+  and one `predict`). It is run for the first `--naive-nodes` expansions (the full space would take
+  minutes), and the fast search is also timed on those same first nodes, so the ratio compares
+  equal work; both must find the same candidates there (checked);
+- SymK's cost-bounded loopless enumeration (`symk_bd(simple=true, ...)`) listing the same plans,
+  wall-clock time of the driver, and whether its plan count equals ours.
+
+Problems: a synthetic grid (robot hops and a beacon M_H does not expect, an island M_H cannot
+reach) with more than 10^5 loopless prefixes within the bound; and the car study's test problems
+when `studies/car` ships them (planner.study.load_study).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
+from heapq import heappop, heappush
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "planner"))
+
+from planner.compiled_model import compile_model  # noqa: E402
+from planner.distances import Vocabulary, distances, features, trace  # noqa: E402
+from planner.grounding import ground_pair  # noqa: E402
+from planner.mapping import IDENTITY, ActionMapping  # noqa: E402
+from planner.pddl import parse_domain, parse_problem  # noqa: E402
+from planner.reconcile import Budget, ReconcileResult, SearchInput, expected_plans, reconcile  # noqa: E402
+from planner.task import Task  # noqa: E402
+
+
+@dataclass(frozen=True)
+class BenchProblem:
+    name: str
+    robot_text: str
+    human_text: str
+    problem_text: str
+    max_cost: int
+    mapping: ActionMapping = IDENTITY
+
+
+def synthetic_problems() -> list[BenchProblem]:
+    from reconcile_fixtures import HUMAN, ROBOT, grid_problem
+
+    return [BenchProblem("grid 4x3 + beacon, C=10", ROBOT, HUMAN, grid_problem(4, 3, beacon_goal=True), 10)]
+
+
+def car_problems() -> list[BenchProblem]:
+    """The car study's problems, if the study package is there (it is authored separately)."""
+    try:
+        from planner.study import load_study  # type: ignore[attr-defined]
+    except ImportError:
+        return []
+    folder = ROOT / "studies" / "car"
+    try:
+        study = load_study(folder)
+    except Exception as exc:  # noqa: BLE001 - a bench reports and goes on
+        print(f"(car study not loadable yet: {exc})")
+        return []
+    out = []
+    robot_text = (folder / "robot.pddl").read_text()
+    human_text = (folder / "human.pddl").read_text()
+    for p in list(getattr(study, "problems", ()))[:2]:
+        text = Path(p.path).read_text() if hasattr(p, "path") else p.text
+        out.append(BenchProblem(f"car {p.name}", robot_text, human_text, text, _car_bound(robot_text, text),
+                                getattr(study, "mapping", IDENTITY)))
+    return out
+
+
+def _car_bound(robot_text: str, problem_text: str) -> int:
+    """Optimal M_R cost + 2: a bound a researcher would try first."""
+    from planner.search import optimal_plan
+
+    robot, _ = _tasks(robot_text, robot_text, problem_text)
+    found = optimal_plan(robot)
+    return (found.cost or 0) + 2
+
+
+def _tasks(robot_text: str, human_text: str, problem_text: str) -> tuple[Task, Task]:
+    robot = parse_domain(robot_text, "robot.pddl")
+    human = parse_domain(human_text, "human.pddl")
+    return ground_pair(robot, human, parse_problem(problem_text, "problem.pddl", robot))
+
+
+def forest() -> object:
+    """A 100-tree forest, the size the learning stage's grid search picks among (25 or 75)+."""
+    from sklearn.ensemble import RandomForestRegressor
+
+    rng = np.random.default_rng(0)
+    X = rng.random((400, 3))
+    y = np.clip(1 - 0.5 * X[:, 0] - 0.3 * X[:, 1] - 0.4 * X[:, 2] + rng.normal(0, 0.05, 400), 0, 1)
+    return RandomForestRegressor(n_estimators=100, random_state=0).fit(X, y)
+
+
+# ------------------------------------------------------------------------------------ naive search
+
+def naive_search(robot: Task, human: Task, estimator: object, plans: tuple, mapping: ActionMapping,
+                 max_cost: int, max_nodes: int) -> tuple[list[tuple[str, ...]], int, int, float]:
+    """Algorithm 1 on prefixes, textbook style: re-trace every prefix, one `predict` per node."""
+    start = time.perf_counter()
+    mask = robot.fluent_mask | human.fluent_mask
+    vocabulary = Vocabulary()
+    human_paths = _human_paths(human)
+    predict = estimator.predict  # type: ignore[attr-defined]
+
+    def h(prefix: list[str], state: int) -> float:
+        q = human_paths.get(state)
+        if q is None:
+            x = (1.0, 1.0, 1.0)
+        else:
+            r = trace(robot, prefix, mapping.canonical_robot, fluent_mask=mask, goal_links=False,
+                      vocabulary=vocabulary)
+            e = trace(human, q, mapping.canonical_human, fluent_mask=mask, goal_links=False,
+                      vocabulary=vocabulary)
+            x = distances(r, e, mask).vector()
+        return float(predict(np.asarray([x]))[0])
+
+    root = (None, "", robot.init, 0)
+    heap: list = [(-math.inf, 0, root)]
+    counter = 1
+    nodes = evaluations = 0
+    found: list[tuple[str, ...]] = []
+    while heap and nodes < max_nodes:
+        _, _, node = heappop(heap)
+        nodes += 1
+        prefix, path_states = [], {node[2]}
+        n = node
+        while n[0] is not None:
+            prefix.append(n[1])
+            n = n[0]
+            path_states.add(n[2])
+        prefix.reverse()
+        if robot.is_goal(node[2]):
+            f = features(robot, human, prefix, plans, mapping, vocabulary=vocabulary)
+            predict(np.asarray([f.distances.vector()]))
+            found.append(tuple(prefix))
+        for a in robot.applicable(node[2]):
+            child = a.apply(node[2])
+            if node[3] + a.cost > max_cost or child in path_states:
+                continue
+            score = h(prefix + [a.name], child)
+            evaluations += 1
+            heappush(heap, (-score, counter, (node, a.name, child, node[3] + a.cost)))
+            counter += 1
+    return found, nodes, evaluations, time.perf_counter() - start
+
+
+def _human_paths(human: Task) -> dict[int, tuple[str, ...]]:
+    """A cost-optimal M_H path to every reachable state (Dijkstra, FIFO ties like HumanPaths)."""
+    g = {human.init: 0}
+    parent: dict[int, tuple[int, str]] = {}
+    heap = [(0, 0, human.init)]
+    k = 1
+    done: dict[int, tuple[str, ...]] = {}
+    while heap:
+        d, _, s = heappop(heap)
+        if s in done or d > g[s]:
+            continue
+        done[s] = () if s == human.init else done[parent[s][0]] + (parent[s][1],)
+        for a in human.applicable(s):
+            t = a.apply(s)
+            if t not in g or d + a.cost < g[t]:
+                g[t] = d + a.cost
+                parent[t] = (s, a.name)
+                heappush(heap, (d + a.cost, k, t))
+                k += 1
+    return done
+
+
+# ------------------------------------------------------------------------------------------ symk
+
+def symk_seconds(p: BenchProblem) -> tuple[float, int] | None:
+    try:
+        import up_symk
+    except ImportError:
+        return None
+    driver = Path(up_symk.__file__).parent / "symk" / "fast-downward.py"
+    with tempfile.TemporaryDirectory() as tmp:
+        Path(tmp, "domain.pddl").write_text(p.robot_text)
+        Path(tmp, "problem.pddl").write_text(p.problem_text)
+        # SymK lists every plan of cost < bound and some of cost == bound: ask for < C + 1, count <= C
+        search = ("symk_bd(simple=true,plan_selection=top_k(num_plans=100000000,dump_plans=true),"
+                  f"bound={p.max_cost + 1})")
+        t = time.perf_counter()
+        run = subprocess.run([sys.executable, str(driver), "--plan-file", "plan", "domain.pddl", "problem.pddl",
+                              "--search", search], cwd=tmp, capture_output=True, text=True, timeout=1800)
+        seconds = time.perf_counter() - t
+        if run.returncode != 0:
+            print(run.stdout[-1000:])
+            return None
+        count = 0
+        for f in Path(tmp).glob("plan*"):
+            cost_line = next(x for x in f.read_text().splitlines() if x.startswith("; cost"))
+            count += int(cost_line.split("=")[1].split()[0]) <= p.max_cost
+        return seconds, count
+
+
+# ------------------------------------------------------------------------------------------ main
+
+def _median(runs: list[ReconcileResult], f: Callable[[ReconcileResult], float]) -> float:
+    return statistics.median(f(r) for r in runs)
+
+
+def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> None:
+    robot, human = _tasks(p.robot_text, p.human_text, p.problem_text)
+    est = forest()
+    compiled = compile_model(est)
+    plans, complete = expected_plans(human)
+    print(f"\n== {p.name}: {len(robot.actions)} M_R actions, |E(P_H)| = {len(plans)}")
+
+    def fresh() -> SearchInput:  # a new input each run: no cache carried over between runs
+        return SearchInput(robot, human, compiled, plans, p.mapping, complete)
+
+    full = [reconcile(fresh(), max_cost=p.max_cost, budget=Budget.unlimited()) for _ in range(repeats)]
+    r = full[0]
+    tracemalloc.start()
+    reconcile(fresh(), max_cost=p.max_cost, budget=Budget.unlimited())
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    nps = _median(full, lambda x: x.nodes / x.seconds)
+    eps = _median(full, lambda x: x.evaluations / x.seconds)
+    print(f"search (full space): {r.status}, {r.nodes} nodes, {len(r.candidates)} plans, "
+          f"{r.model_rows} model rows; median {_median(full, lambda x: x.seconds):.3f}s")
+    print(f"  nodes/s {nps:,.0f}   heuristic evaluations/s {eps:,.0f}   peak memory {peak / 2**20:.1f} MiB")
+
+    n = min(naive_nodes, r.nodes)
+    cut = [reconcile(fresh(), max_cost=p.max_cost, budget=Budget(n, None, None)) for _ in range(repeats)]
+    naive = [naive_search(robot, human, est, plans, p.mapping, p.max_cost, n) for _ in range(repeats)]
+    tracemalloc.start()
+    naive_search(robot, human, est, plans, p.mapping, p.max_cost, min(n, 300))
+    _, naive_peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert sorted(c.plan for c in cut[0].candidates) == sorted(naive[0][0]), "naive and fast searches differ"
+    naive_nps = statistics.median(x[1] / x[3] for x in naive)
+    naive_eps = statistics.median(x[2] / x[3] for x in naive)
+    cut_nps = _median(cut, lambda x: x.nodes / x.seconds)
+    cut_eps = _median(cut, lambda x: x.evaluations / x.seconds)
+    print(f"first {n} nodes: search {cut_nps:,.0f} nodes/s, {cut_eps:,.0f} evals/s | naive {naive_nps:,.0f} "
+          f"nodes/s, {naive_eps:,.0f} evals/s (peak {naive_peak / 2**20:.1f} MiB over 300 nodes)")
+    print(f"  ratio search/naive: {cut_nps / naive_nps:,.1f}x on the same nodes; "
+          f"{nps / naive_nps:,.1f}x full-space rate vs naive rate")
+
+    if not skip_symk:
+        s = symk_seconds(p)
+        if s is None:
+            print("symk: not available")
+        else:
+            seconds, count = s
+            ours = _median(full, lambda x: x.seconds)
+            print(f"symk loopless cost-bounded enumeration: {seconds:.2f}s for {count} plans "
+                  f"({'same count' if count == len(r.candidates) else f'ours {len(r.candidates)}'}); "
+                  f"search {ours:.2f}s ({seconds / ours:.1f}x faster than symk)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--naive-nodes", type=int, default=3000)
+    ap.add_argument("--skip-symk", action="store_true")
+    args = ap.parse_args()
+    for p in car_problems() + synthetic_problems():
+        bench(p, args.repeats, args.naive_nodes, args.skip_symk)
+
+
+if __name__ == "__main__":
+    main()
