@@ -247,8 +247,12 @@ def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human:
     `time_limit` (seconds, per problem) runs out before any expected plan is found.
     """
     from planner.search import all_optimal_plans
+    from planner.study import mapping_for
 
     human_domain = study.human if human is None else human
+    # The study's mapping serves every M_H version; only entries naming a schema this M_H has
+    # apply (before an answer adds `waitatstopsign`, the robot's names must stay as they are).
+    mapping = mapping_for(study.mapping, human_domain)
     wanted = None if plan_ids is None else set(plan_ids)
     problems = {p.name: p for p in study.problems}
     by_problem: dict[str, list[CandidatePlan]] = {}
@@ -266,9 +270,9 @@ def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human:
                                       "expected plan to compute features against")
         mask = robot_task.fluent_mask | human_task.fluent_mask
         for plan in by_problem[name]:
-            robot = trace(robot_task, plan.steps, study.mapping.canonical_robot, fluent_mask=mask,
+            robot = trace(robot_task, plan.steps, mapping.canonical_robot, fluent_mask=mask,
                           links=links, vocabulary=vocabulary, source=str(plan.path))
-            f = best_expected(robot, human_task, expected.plans, study.mapping, mask, links=links,
+            f = best_expected(robot, human_task, expected.plans, mapping, mask, links=links,
                               vocabulary=vocabulary)
             d = f.distances
             out[plan.id] = PlanFeatures(plan.id, name, d.action, d.causal_link, d.state_sequence,

@@ -71,7 +71,10 @@ def simulate_labels(study: Study, *, participants: int = 4, seed: int = 0, noise
                    key=lambda p: p.id)
     features = plan_features(study, [p.id for p in plans], human=human, limit=limit,
                              time_limit=time_limit, links=LinkMode.NGUYEN)
+    from planner.study import mapping_for
+
     human_domain = study.human if human is None else human
+    mapping = mapping_for(study.mapping, human_domain)
     problems = {p.name: p for p in study.problems}
     tasks: dict[str, tuple[Task, Task]] = {}
     rng = random.Random(seed)
@@ -82,7 +85,7 @@ def simulate_labels(study: Study, *, participants: int = 4, seed: int = 0, noise
             tasks[plan.problem] = ground_pair(study.robot, human_domain, problems[plan.problem].problem)
         robot_task, human_task = tasks[plan.problem]
         truth = judge_steps(robot_task, human_task, plan.steps, features[plan.id].expected_plan,
-                            study.mapping, require_applicable=require_applicable)
+                            mapping, require_applicable=require_applicable)
         for who in range(1, participants + 1):
             participant = f"sim-{who:0{width}d}"
             for k, (step, label) in enumerate(zip(plan.steps, truth), start=1):
