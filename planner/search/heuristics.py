@@ -156,24 +156,25 @@ def hmax(task: Task) -> Heuristic:
 def lmcut(task: Task) -> Heuristic:
     """LM-cut: repeatedly find a disjunctive action landmark as a cut in the h^max
     justification graph, add its cheapest cost, and make its actions that much cheaper.
-    Admissible, and at least as large as h^max."""
+    Admissible, and at least as large as h^max.
+
+    As in Fast Downward, h^max is computed in full once per state and then updated
+    incrementally after each cut: costs only drop, so only the effects of the cut actions and
+    what they support can get cheaper (a decrease-only Dijkstra from there)."""
     rt = RelaxedTask(task)
     GOAL, n_atoms = rt.GOAL, rt.num_atoms
-    pre_of, add, achievers = rt.pre_of, rt.add, rt.achievers
+    pre_of, pre, add, achievers = rt.pre_of, rt.pre, rt.add, rt.achievers
 
     def h(state: int) -> int | None:
         if rt.unsolvable:
             return None
         atoms = rt.state_atoms(state)
         cost = rt.cost[:]
+        values, supporter = rt.hmax(atoms, cost)
+        if values[GOAL] == _INF:
+            return None
         total = 0
-        while True:
-            values, supporter = rt.hmax(atoms, cost)
-            goal_value = values[GOAL]
-            if goal_value == _INF:
-                return None
-            if goal_value == 0:
-                return total
+        while values[GOAL] != 0:
             # The goal zone: atoms from which GOAL is reached through zero-cost actions.
             zone = bytearray(n_atoms)
             zone[GOAL] = 1
@@ -181,10 +182,11 @@ def lmcut(task: Task) -> Heuristic:
             while stack:
                 q = stack.pop()
                 for k in achievers[q]:
-                    s = supporter[k]
-                    if s >= 0 and cost[k] == 0 and not zone[s]:
-                        zone[s] = 1
-                        stack.append(s)
+                    if cost[k] == 0:
+                        s = supporter[k]
+                        if s >= 0 and not zone[s]:
+                            zone[s] = 1
+                            stack.append(s)
             # Everything reachable from the state without entering the zone; the actions that
             # cross into it form the cut.
             seen = bytearray(n_atoms)
@@ -198,17 +200,43 @@ def lmcut(task: Task) -> Heuristic:
                     if supporter[k] != p:
                         continue
                     effects = add[k]
-                    if any(zone[q] for q in effects):
-                        cut.append(k)
-                        continue
                     for q in effects:
-                        if not seen[q]:
-                            seen[q] = 1
-                            stack.append(q)
-            m = min(cost[k] for k in cut)
+                        if zone[q]:
+                            cut.append(k)
+                            break
+                    else:
+                        for q in effects:
+                            if not seen[q]:
+                                seen[q] = 1
+                                stack.append(q)
+            m = min([cost[k] for k in cut])
             total += m
+            heap: list[tuple[float, int]] = []
             for k in cut:
                 cost[k] -= m
+                v = values[supporter[k]] + cost[k]
+                for q in add[k]:
+                    if v < values[q]:
+                        values[q] = v
+                        heappush(heap, (v, q))
+            while heap:
+                c, p = heappop(heap)
+                if c > values[p]:
+                    continue
+                for k in pre_of[p]:
+                    if supporter[k] != p:
+                        continue  # p is not the dearest precondition of k: k's value is unchanged
+                    best, best_value = p, c
+                    for r in pre[k]:
+                        if values[r] > best_value:
+                            best, best_value = r, values[r]
+                    supporter[k] = best
+                    v = best_value + cost[k]
+                    for q in add[k]:
+                        if v < values[q]:
+                            values[q] = v
+                            heappush(heap, (v, q))
+        return total
 
     return h
 
