@@ -23,6 +23,32 @@ _HUMAN_HELP = ("The current M_H (PDDL) to compute features against, e.g. the ver
                "questionnaire produced; default the study's human.pddl.")
 
 
+_REFERENCE_HELP = ("Compute against the M_H the study's published answers imply (its questionnaire's "
+                   "reference tallies at the study's threshold) instead of the base human.pddl.")
+_SAVE_HELP = ("Write the M_H used, as PDDL, to this file: give it to `explicable search --human` so "
+              "its hash matches the model's.")
+
+
+def _current_human(study: Any, path: Path | None, reference: bool,
+                   save: Path | None) -> tuple[Domain | None, str | None]:
+    """The M_H to compute against (None, None: the study's base human.pddl) and its text."""
+    if path is not None and reference:
+        fail("--human and --reference-answers are exclusive: give one M_H")
+    domain, text = _human(path)
+    if reference:
+        from planner.pddl.printer import print_domain
+        from planner.study import reference_human
+
+        domain, _kept = reference_human(study)
+        text = print_domain(domain)
+    if save is not None:
+        try:
+            save.write_text(study.human_text if text is None else text, encoding="utf-8")
+        except OSError as exc:
+            fail(f"{save}: cannot write ({exc.strerror})")
+    return domain, text
+
+
 def _human(path: Path | None) -> tuple[Domain | None, str | None]:
     if path is None:
         return None, None
@@ -47,6 +73,8 @@ def features_command(
                                                 "action, label.")],
     output: Annotated[Path, typer.Option("-o", "--output", help="FEATURES.csv to write.")],
     human: Annotated[Path | None, typer.Option("--human", help=_HUMAN_HELP)] = None,
+    reference_answers: Annotated[bool, typer.Option("--reference-answers", help=_REFERENCE_HELP)] = False,
+    save_human: Annotated[Path | None, typer.Option("--save-human", help=_SAVE_HELP)] = None,
     limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
                                                                "problem.")] = 1000,
     time_limit: Annotated[float | None, typer.Option(
@@ -58,7 +86,7 @@ def features_command(
     from planner.study import load_study
 
     loaded = load_study(study)
-    human_domain, human_text = _human(human)
+    human_domain, human_text = _current_human(loaded, human, reference_answers, save_human)
     rows_in = read_labels(labels)
     try:
         rows = build_features(loaded, rows_in, human=human_domain, human_text=human_text, limit=limit,
@@ -161,6 +189,7 @@ def simulate_labels_command(
     split: Annotated[str, typer.Option("--split", help="Plans of the 'train', 'test' or 'all' "
                                                        "problems.")] = "train",
     human: Annotated[Path | None, typer.Option("--human", help=_HUMAN_HELP)] = None,
+    reference_answers: Annotated[bool, typer.Option("--reference-answers", help=_REFERENCE_HELP)] = False,
     limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
                                                                "problem.")] = 1000,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
@@ -173,7 +202,7 @@ def simulate_labels_command(
     if split not in ("train", "test", "all"):
         fail(f"--split: expected 'train', 'test' or 'all', got '{split}'")
     loaded = load_study(study)
-    human_domain, _ = _human(human)
+    human_domain, _ = _current_human(loaded, human, reference_answers, None)
     rows = simulate_labels(loaded, participants=participants, seed=seed, noise=noise,
                            split=split, human=human_domain, limit=limit)  # type: ignore[arg-type]
     if not rows:

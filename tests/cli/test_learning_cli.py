@@ -147,3 +147,21 @@ def test_simulate_labels_options_are_checked(tmp_path):
     assert code == 0 and json.loads(out)["plans"] == 2
     code, _, err = invoke("simulate-labels", str(tmp_path / "nowhere"), "-o", str(tmp_path / "L.csv"))
     assert code == 2 and "nowhere" in err
+
+
+def test_reference_answers_and_save_human_on_the_car_study(tmp_path):
+    car = STUDY.parents[2] / "studies" / "car"
+    if not (car / "plans").is_dir():
+        pytest.skip("studies/car ships no plans yet")
+    labels, saved = tmp_path / "L.csv", tmp_path / "human-reference.pddl"
+    assert invoke("simulate-labels", str(car), "-o", str(labels), "--reference-answers")[0] == 0
+    code, out, err = invoke("features", str(car), str(labels), "-o", str(tmp_path / "F.csv"), "--reference-answers",
+                            "--save-human", str(saved), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    # The saved M_H is the one the rows name: `search --human` on it passes the model's check.
+    assert data["human_model_hash"] == human_model_hash(saved.read_text())
+    assert data["human_model_hash"] != human_model_hash((car / "human.pddl").read_text())
+    code, _, err = invoke("features", str(car), str(labels), "-o", str(tmp_path / "G.csv"), "--reference-answers",
+                          "--human", str(saved))
+    assert code == 2 and "exclusive" in err
