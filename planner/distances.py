@@ -41,7 +41,8 @@ from __future__ import annotations
 
 import enum
 import threading
-from collections.abc import Callable, Iterable, Sequence, Set
+from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, field
 
 from planner.errors import PlanFormatError, PlannerError
@@ -126,7 +127,7 @@ def unpack_link(key: int) -> tuple[int, int, int]:
     return key >> (2 * _FIELD_BITS), (key >> _FIELD_BITS) & _FIELD_MASK, key & _FIELD_MASK
 
 
-def jaccard_distance(a: Set[int], b: Set[int]) -> float:
+def jaccard_distance(a: AbstractSet[int], b: AbstractSet[int]) -> float:
     """`1 - |a & b| / |a | b|`, and 0 for two empty sets."""
     if not a and not b:
         return 0.0

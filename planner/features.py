@@ -22,8 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from planner.distances import DEFAULT_VOCABULARY, LinkMode, NoExpectedPlanError, Vocabulary, trace
-from planner.distances import best_expected
+from planner.distances import DEFAULT_VOCABULARY, LinkMode, NoExpectedPlanError, Vocabulary, best_expected, trace
 from planner.errors import PlannerError
 from planner.grounding import ground_pair
 from planner.learning import FEATURES_VERSION, human_model_hash

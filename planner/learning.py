@@ -38,7 +38,7 @@ import tempfile
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -47,10 +47,25 @@ import numpy as np
 from planner.errors import ModelError, PlannerError
 
 __all__ = [
-    "ALGORITHMS", "FEATURE_COLUMNS", "FEATURES_VERSION", "MODEL_FORMAT_VERSION", "AlgorithmScore",
-    "LearningError", "LoadedModel", "ModelMetadata", "ModelVersionWarning", "ModelWarning",
-    "TrainReport", "check_human_model", "default_grids", "human_model_hash", "load_model",
-    "make_metadata", "save_model", "train", "training_set_hash",
+    "ALGORITHMS",
+    "FEATURES_VERSION",
+    "FEATURE_COLUMNS",
+    "MODEL_FORMAT_VERSION",
+    "AlgorithmScore",
+    "LearningError",
+    "LoadedModel",
+    "ModelMetadata",
+    "ModelVersionWarning",
+    "ModelWarning",
+    "TrainReport",
+    "check_human_model",
+    "default_grids",
+    "human_model_hash",
+    "load_model",
+    "make_metadata",
+    "save_model",
+    "train",
+    "training_set_hash",
 ]
 
 #: The regressors compared, in tie-breaking order.
@@ -298,7 +313,7 @@ def make_metadata(report: TrainReport, *, training_hash: str, human_hash: str | 
     chosen = report.score(report.chosen)
     return ModelMetadata(features_version, human_hash, training_hash, report.chosen, chosen.params,
                          report.scores, report.n_samples, report.n_groups, report.folds, report.seed,
-                         library_versions(), datetime.now(timezone.utc).isoformat(timespec="seconds"))
+                         library_versions(), datetime.now(UTC).isoformat(timespec="seconds"))
 
 
 def _key_path() -> Path:
@@ -438,7 +453,7 @@ def load_model(path: str | Path, *, key: bytes | None = None) -> LoadedModel:
         raise ModelError(f"{meta_path}: trained on features version {metadata.features_version}, this "
                          f"platform computes version {FEATURES_VERSION}: retrain on fresh features")
     _warn_versions(metadata, str(meta_path))
-    estimator = pickle.loads(blob)  # noqa: S301 (verified above: the platform wrote these bytes)
+    estimator = pickle.loads(blob)  # verified above: the platform wrote these bytes
     return LoadedModel(estimator, metadata, folder)
 
 

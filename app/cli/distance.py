@@ -16,6 +16,7 @@ import typer
 from app.cli import cli
 from app.cli.errors import EXIT_NEGATIVE, EXIT_TIMEOUT, fail, print_json, reports_planner_errors
 
+
 @cli.command("distance")
 @reports_planner_errors
 def distance_command(

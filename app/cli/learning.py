@@ -140,7 +140,11 @@ def train_command(
     """Compare Ridge, AdaBoost, DecisionTree and RandomForest; keep the best held-out R^2."""
     from planner.features import read_features
     from planner.learning import (
-        FEATURES_VERSION, make_metadata, save_model, train, training_set_hash,
+        FEATURES_VERSION,
+        make_metadata,
+        save_model,
+        train,
+        training_set_hash,
     )
 
     table = read_features(features)

@@ -54,9 +54,9 @@ def files(tmp_path: Path) -> dict[str, Path]:
 
 def run(files, *extra: str, problem="p1.pddl", plan="late.plan", human="human.pddl"):
     result = CliRunner().invoke(cli, ["distance", "--robot", str(files["robot.pddl"]),
-                                      "--human", str(files[human] if human in files else human),
+                                      "--human", str(files.get(human, human)),
                                       "--problem", str(files[problem]),
-                                      "--plan", str(files[plan] if plan in files else plan), *extra])
+                                      "--plan", str(files.get(plan, plan)), *extra])
     return result.exit_code, result.stdout, result.stderr
 
 

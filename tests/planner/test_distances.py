@@ -14,9 +14,23 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.distances import (
-    GOAL, INIT, LinkMode, NoExpectedPlanError, Vocabulary, action_distance, causal_link_distance,
-    causal_links, distances, features, jaccard_distance, link_key, sequence_distance, state_distance,
-    state_sequence_distance, trace, unpack_link,
+    GOAL,
+    INIT,
+    LinkMode,
+    NoExpectedPlanError,
+    Vocabulary,
+    action_distance,
+    causal_link_distance,
+    causal_links,
+    distances,
+    features,
+    jaccard_distance,
+    link_key,
+    sequence_distance,
+    state_distance,
+    state_sequence_distance,
+    trace,
+    unpack_link,
 )
 from planner.errors import PlanFormatError
 from planner.grounding import ground_pair
@@ -275,7 +289,8 @@ def test_every_distance_is_symmetric(p, q, mode):
 def test_jaccard_matches_exact_fractions(a, b):
     expected = Fraction(0) if not (a | b) else 1 - Fraction(len(a & b), len(a | b))
     assert jaccard_distance(a, b) == pytest.approx(float(expected), abs=1e-15)
-    bits = lambda s: sum(1 << i for i in s)  # noqa: E731
+    def bits(s: frozenset[int]) -> int:
+        return sum(1 << i for i in s)
     assert state_distance(bits(a), bits(b)) == pytest.approx(float(expected), abs=1e-15)
 
 

@@ -15,8 +15,16 @@ import pytest
 from planner.distances import NoExpectedPlanError
 from planner.distances import features as distance_features
 from planner.features import (
-    FEATURES_COLUMNS, CSVError, build_features, parse_features, parse_labels, plan_features, plan_scores,
-    read_features, write_features, write_labels,
+    FEATURES_COLUMNS,
+    CSVError,
+    build_features,
+    parse_features,
+    parse_labels,
+    plan_features,
+    plan_scores,
+    read_features,
+    write_features,
+    write_labels,
 )
 from planner.grounding import ground_pair
 from planner.learning import FEATURES_VERSION, human_model_hash

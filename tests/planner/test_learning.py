@@ -15,8 +15,18 @@ from sklearn.tree import DecisionTreeRegressor
 
 from planner.errors import ModelError
 from planner.learning import (
-    ALGORITHMS, FEATURES_VERSION, LearningError, ModelVersionWarning, ModelWarning, check_human_model,
-    human_model_hash, load_model, make_metadata, save_model, train, training_set_hash,
+    ALGORITHMS,
+    FEATURES_VERSION,
+    LearningError,
+    ModelVersionWarning,
+    ModelWarning,
+    check_human_model,
+    human_model_hash,
+    load_model,
+    make_metadata,
+    save_model,
+    train,
+    training_set_hash,
 )
 
 KEY = b"test-platform-key"
