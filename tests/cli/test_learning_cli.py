@@ -165,3 +165,16 @@ def test_reference_answers_and_save_human_on_the_car_study(tmp_path):
     code, _, err = invoke("features", str(car), str(labels), "-o", str(tmp_path / "G.csv"), "--reference-answers",
                           "--human", str(saved))
     assert code == 2 and "exclusive" in err
+
+
+def test_features_report_a_cut_expected_plan_set(tmp_path, pipeline):
+    # lane-2 has three optimal M_H plans; --limit 1 keeps the first and says so.
+    code, out, err = invoke("features", str(STUDY), str(pipeline["tmp"] / "LABELS.csv"), "-o",
+                            str(tmp_path / "F.csv"), "--limit", "1", "--json")
+    assert code == 0
+    assert "cut at --limit 1" in err and "lane-2" in err
+    data = json.loads(out)
+    assert data["incomplete_problems"] == ["lane-2"]
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "F.csv").read_text())))
+    assert {r["expected_complete"] for r in rows if r["problem"] == "lane-2"} == {"false"}
+    assert {r["expected_complete"] for r in rows if r["problem"] != "lane-2"} == {"true"}
