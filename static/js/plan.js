@@ -191,7 +191,9 @@
     updateSubmit();
   });
 
+  // An outerHTML swap detaches its target, so afterSwap may not bubble here: recount on both.
   document.body.addEventListener("htmx:afterSwap", function () { updateSubmit(); });
+  document.addEventListener("htmx:afterSettle", function () { updateSubmit(); });
 
   function retryLabel(input) {
     var status = statusFor(input);
@@ -228,6 +230,7 @@
       input.removeAttribute("data-retry");
       setConnection(null);
     }
+    setTimeout(updateSubmit, 0);
   });
 
   form.addEventListener("change", updateSubmit);

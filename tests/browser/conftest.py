@@ -1,35 +1,17 @@
-"""Browser-test fixtures: a real uvicorn server on a free loopback port with a temporary database
-holding the shipped car and delivery studies, and Debian's Chromium driven by Playwright (each
-browser with a fresh user-data-dir, as DEVELOPERS.md asks; Playwright cannot download one here).
-
-Every test here is skipped, with the reason, only when /usr/bin/chromium is missing (`make test`
-installs it).
-"""
+"""Browser-test fixtures (see browser_support.py). Every test here is skipped, with the reason,
+only when /usr/bin/chromium is missing (`make test` installs it)."""
 
 from __future__ import annotations
 
-import os
-import socket
-import subprocess
 import sys
-import tempfile
-import time
 from collections.abc import Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
-import httpx
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-ARTIFACTS = REPO / "tests" / "artifacts"
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-BIN = Path(sys.executable).parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-pytestmark = pytest.mark.browser
+from browser_support import CHROMIUM, LiveServer, live_server, open_browser  # noqa: E402
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -39,62 +21,6 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if "tests/browser" in str(item.fspath):
             item.add_marker(skip)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@dataclass(frozen=True)
-class LiveServer:
-    url: str
-    database_url: str
-    env: dict[str, str]
-
-
-def _cli(env: dict[str, str], *args: str) -> None:
-    result = subprocess.run([str(BIN / "explicable"), *args], env=env, cwd=REPO, capture_output=True, text=True,
-                            timeout=600)
-    assert result.returncode == 0, f"explicable {' '.join(args)} failed: {result.stderr}"
-
-
-@contextmanager
-def live_server(folder: Path, studies: tuple[str, ...] = ("studies/car", "studies/delivery")) -> Iterator[LiveServer]:
-    """Migrate a fresh SQLite file, import `studies`, and serve it with uvicorn until the block ends."""
-    database_url = f"sqlite:///{folder / 'explicable.db'}"
-    env = {**os.environ, "DATABASE_URL": database_url, "ENVIRONMENT": "test",
-           "SECRET_KEY": "browser-tests-" + "s" * 40}
-    _cli(env, "db", "upgrade")
-    present = tuple(s for s in studies if (REPO / s / "study.toml").is_file())
-    if present:
-        _cli(env, "study", "import", *present)
-    port = free_port()
-    log = open(folder / "uvicorn.log", "w")
-    server = subprocess.Popen([str(BIN / "explicable"), "serve", "--host", "127.0.0.1", "--port", str(port)],
-                              env=env, cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                if httpx.get(f"{url}/healthz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if server.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"server did not start: {(folder / 'uvicorn.log').read_text()}")
-            time.sleep(0.1)
-        yield LiveServer(url, database_url, env)
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
-        log.close()
 
 
 @pytest.fixture(scope="module")
@@ -109,19 +35,6 @@ def playwright_driver() -> Iterator[object]:
 
     with sync_playwright() as p:
         yield p
-
-
-@contextmanager
-def open_browser(driver: object, **context_options: object) -> Iterator[object]:
-    """A fresh Chromium (its own temporary user-data-dir), closed and removed afterwards."""
-    with tempfile.TemporaryDirectory(prefix="chromium-") as profile:
-        context = driver.chromium.launch_persistent_context(  # type: ignore[attr-defined]
-            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS,
-            viewport={"width": 1366, "height": 900}, **context_options)
-        try:
-            yield context
-        finally:
-            context.close()
 
 
 @pytest.fixture
