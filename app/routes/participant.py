@@ -30,7 +30,7 @@ from app.errors import InvalidInput
 from app.models import Assignment, Label, Participant, StepShown, Study, StudyVersion, utcnow
 from app.security import anonymous_id, check_form_token, issue_form_token, new_secret
 from app.services import flow
-from app.services.wording import describe_action, describe_atom
+from app.services.wording import describe_action, describe_atom, phrase_order
 from app.templating import is_htmx, render
 
 router = APIRouter()
@@ -229,8 +229,8 @@ def _plan_context(session: Session, study: Study, participant: Participant, assi
         "study": study, "version": version, "assignment": assignment, "plan": plan, "rows": rows,
         "renderer": renderer, "next_unshown": next_unshown, "progress": progress, "position": position,
         "focus_step": focus_step,
-        "initial_words": [describe_atom(a, renderer) for a in plan.animation["initial"]
-                          if _predicate(a) in fluents],
+        "initial_words": [describe_atom(a, renderer) for a in sorted(
+            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(renderer))],
         "static_words": [describe_atom(a, renderer) for a in plan.animation["initial"]
                          if _predicate(a) not in fluents],
         "goal_words": [describe_atom(a, renderer) for a in plan.animation["goal"]],

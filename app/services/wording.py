@@ -42,7 +42,21 @@ CAR = {
     "crossesat": "{0} crosses at {1}",
 }
 
-PHRASEBOOKS: dict[str, dict[str, str]] = {"generic": {}, "car": CAR}
+DELIVERY = {
+    "robotat": "the robot is in the {0}",
+    "holding": "the robot holds {0}",
+    "onplace": "{0} stands on the {1}",
+    "on": "{0} is on top of {1}",
+    "path": "the robot can drive from the {0} to the {1}",
+    "placeat": "{0} is in the {1}",
+    "tray": "{0} is the robot's tray",
+    "emptyplace": "nothing is on the {0}",
+    "inplace": "{0} is in the stack on the {1}",
+    "clear": "nothing is on top of {0}",
+    "handempty": "the robot's gripper is empty",
+}
+
+PHRASEBOOKS: dict[str, dict[str, str]] = {"generic": {}, "car": CAR, "delivery": DELIVERY}
 
 
 def _split(atom: str) -> tuple[bool, str, list[str]]:
@@ -83,3 +97,14 @@ def describe_action(action: str) -> str:
     """A ground action as shown beside its label buttons: schema name first, then arguments."""
     name, *args = action.split()
     return f"{humanize(name)}({', '.join(args)})" if args else humanize(name)
+
+
+def phrase_order(renderer: str):  # type: ignore[no-untyped-def]
+    """Sort key listing atoms in the phrasebook's order (the facts a participant needs first)."""
+    book = list(PHRASEBOOKS.get(renderer, {}))
+
+    def key(atom: str) -> tuple[int, str]:
+        _, predicate, _ = _split(atom)
+        return (book.index(predicate) if predicate in book else len(book), atom)
+
+    return key

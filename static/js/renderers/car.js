@@ -113,7 +113,8 @@
   function drawRoad(svg, layout, frame, data) {
     var state = frame.state;
     var lanes = layout.lanes, segments = layout.segments;
-    var top = 70, laneH = Math.min(84, (H - top - 40) / Math.max(1, lanes.length));
+    var laneH = Math.min(96, (H - 34 - 110) / Math.max(1, lanes.length));
+    var top = Math.round(34 + (H - 34 - laneH * lanes.length) / 2 - 6);
     var left = 40, segW = (W - 2 * left) / Math.max(1, segments.length);
     var roadH = laneH * lanes.length;
     S.el("rect", { x: 0, y: 34, width: W, height: H - 34, "class": "grass" }, svg);
