@@ -59,6 +59,7 @@ __all__ = [
     "ModelWarning",
     "TrainReport",
     "check_human_model",
+    "check_model_target",
     "default_grids",
     "human_model_hash",
     "load_model",
@@ -355,14 +356,9 @@ def _sign(body: Mapping[str, Any], key: bytes) -> str:
     return hmac.new(key, _canonical(body), hashlib.sha256).hexdigest()
 
 
-def save_model(path: str | Path, estimator: Any, metadata: ModelMetadata, *, overwrite: bool = False,
-               key: bytes | None = None) -> Path:
-    """Write MODEL/ (model.pkl + metadata.json) and return its path.
-
-    An existing non-empty folder is only replaced with `overwrite=True`, and then only if it is
-    itself a model folder (nothing else is ever deleted). Files are written beside their final
-    names and renamed into place, so a crash leaves no half-written model behind.
-    """
+def check_model_target(path: str | Path, *, overwrite: bool = False) -> Path:
+    """Raise ModelError unless `save_model(path, ..., overwrite=overwrite)` may write there
+    (call it before a long training run, so the run is not wasted)."""
     folder = Path(path)
     if folder.exists():
         if not folder.is_dir():
@@ -372,6 +368,18 @@ def save_model(path: str | Path, estimator: Any, metadata: ModelMetadata, *, ove
             raise ModelError(f"{folder}: folder exists and is not empty (use --force to replace a model)")
         if existing - {MODEL_FILE, METADATA_FILE}:
             raise ModelError(f"{folder}: holds files other than a model's; refusing to write there")
+    return folder
+
+
+def save_model(path: str | Path, estimator: Any, metadata: ModelMetadata, *, overwrite: bool = False,
+               key: bytes | None = None) -> Path:
+    """Write MODEL/ (model.pkl + metadata.json) and return its path.
+
+    An existing non-empty folder is only replaced with `overwrite=True`, and then only if it is
+    itself a model folder (nothing else is ever deleted). Files are written beside their final
+    names and renamed into place, so a crash leaves no half-written model behind.
+    """
+    folder = check_model_target(path, overwrite=overwrite)
     folder.mkdir(parents=True, exist_ok=True)
     blob = pickle.dumps(estimator, protocol=pickle.HIGHEST_PROTOCOL)
     body = metadata.to_dict() | {"model_file": MODEL_FILE, "model_sha256": hashlib.sha256(blob).hexdigest()}

@@ -178,3 +178,11 @@ def test_features_report_a_cut_expected_plan_set(tmp_path, pipeline):
     rows = list(csv.DictReader(io.StringIO((tmp_path / "F.csv").read_text())))
     assert {r["expected_complete"] for r in rows if r["problem"] == "lane-2"} == {"false"}
     assert {r["expected_complete"] for r in rows if r["problem"] != "lane-2"} == {"true"}
+
+
+def test_train_refuses_a_file_as_model_folder_before_training(tmp_path):
+    (tmp_path / "F.csv").write_text("problem,action,causal_link,state_sequence,score\np,0,0,0,1\nq,1,1,1,0\n")
+    (tmp_path / "M").write_text("not a folder")
+    code, out, err = invoke("train", str(tmp_path / "F.csv"), "-o", str(tmp_path / "M"), "--force")
+    assert code == 2 and out == "" and "is not a folder" in err and "Traceback" not in err
+    assert (tmp_path / "M").read_text() == "not a folder"
