@@ -25,6 +25,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from heapq import heappop, heappush
 
+import numpy as np
+from numba import njit
+
 from planner.distances import GOAL, INIT, COMPOSITE_TIE_TOLERANCE, Vocabulary, link_key
 from planner.mapping import ActionMapping
 from planner.search.successors import SuccessorGenerator
@@ -66,6 +69,9 @@ class FeatureSpace:
         self.state_ids: dict[int, int] = {}
         self.masked: list[int] = []
         self.pair_cache: dict[int, float] = {}
+        #: masked states as rows of 64-bit words, for the compiled kernels (grown by doubling)
+        self.words_per_state = max(1, (len(robot.atoms) + 63) // 64)
+        self._words = np.zeros((1024, self.words_per_state), dtype=np.uint64)
 
     def link_bit(self, key: int) -> int:
         """The one-bit mask of causal link `key` (a `link_key`), interning it on first sight."""
@@ -83,7 +89,17 @@ class FeatureSpace:
             i = len(self.masked)
             self.state_ids[masked] = i
             self.masked.append(masked)
+            if i >= self._words.shape[0]:
+                grown = np.zeros((2 * self._words.shape[0], self.words_per_state), dtype=np.uint64)
+                grown[: self._words.shape[0]] = self._words
+                self._words = grown
+            self._words[i] = to_words(masked, self.words_per_state)
         return i
+
+    @property
+    def state_words(self) -> np.ndarray:
+        """Row i: masked state i as little-endian 64-bit words (rows past `len(masked)` are zero)."""
+        return self._words
 
     def pair_distance(self, i: int, j: int) -> float:
         """Jaccard distance of masked states i and j, as `planner.distances.state_distance`."""
@@ -150,24 +166,46 @@ def jaccard_bits(a: int, b: int) -> float:
     return 1.0 - inter / (a.bit_count() + b.bit_count() - inter)
 
 
+def to_words(bits: int, width: int) -> np.ndarray:
+    """An int bitset as `width` little-endian uint64 words (bits past the width are dropped)."""
+    return np.frombuffer((bits & ((1 << (64 * width)) - 1)).to_bytes(8 * width, "little"), dtype=np.uint64)
+
+
 class ExpectedSet:
-    """E(P_H) summarised once for scoring many candidates: the distinct action and link sets.
+    """E(P_H) laid out once for scoring many candidates (`closest`).
 
     Expected plans often share their action set (the same moves in another order) or their links,
-    so `closest` computes dA per distinct action set and dC per distinct link set only.
+    so dA is computed per distinct action set and dC per distinct link set. States are an (E, L)
+    matrix of masked-state ids, padded with 0 past each plan's length.
     """
 
-    def __init__(self, plans: Sequence[PathSummary]) -> None:
+    def __init__(self, space: FeatureSpace, plans: Sequence[PathSummary]) -> None:
         if not plans:
             raise ValueError("no expected plan to compare with")
         self.plans = tuple(plans)
         action_sets = list(dict.fromkeys(p.actions for p in plans))
         link_sets = list(dict.fromkeys(p.links for p in plans))
-        self.action_sets = tuple(action_sets)
-        self.link_sets = tuple(link_sets)
         a_index = {a: i for i, a in enumerate(action_sets)}
         l_index = {l: i for i, l in enumerate(link_sets)}
-        self.rows = tuple((a_index[p.actions], l_index[p.links], p.states) for p in plans)
+        self.action_mask = 0
+        for a in action_sets:
+            self.action_mask |= a
+        self.link_mask = 0
+        for l in link_sets:
+            self.link_mask |= l
+        self.action_width = max(1, (self.action_mask.bit_length() + 63) // 64)
+        self.link_width = max(1, (self.link_mask.bit_length() + 63) // 64)
+        self.action_words = np.stack([to_words(a, self.action_width) for a in action_sets])
+        self.link_words = np.stack([to_words(l, self.link_width) for l in link_sets])
+        self.action_counts = np.asarray([a.bit_count() for a in action_sets], dtype=np.int64)
+        self.link_counts = np.asarray([l.bit_count() for l in link_sets], dtype=np.int64)
+        self.action_of = np.asarray([a_index[p.actions] for p in plans], dtype=np.int64)
+        self.link_of = np.asarray([l_index[p.links] for p in plans], dtype=np.int64)
+        longest = max(len(p.states) for p in plans)
+        self.states = np.zeros((len(plans), max(1, longest)), dtype=np.int64)
+        for i, p in enumerate(plans):
+            self.states[i, : len(p.states)] = p.states
+        self.lengths = np.asarray([len(p.states) for p in plans], dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self.plans)
@@ -178,28 +216,90 @@ def closest(space: FeatureSpace, candidate: PathSummary,
     """The distances to the distance-minimizing expected plan and its index, with
     `planner.distances.best_expected`'s tie rule (first of the composites within 1e-12).
 
-    dS is skipped for an expected plan whose dA + dC alone cannot beat the best so far: in IEEE
-    arithmetic (dA + dC) + dS >= dA + dC for dS >= 0, so the skipped plan would not have been
-    chosen either, and the result is exactly that of the full comparison.
+    Evaluated by `_closest_kernel` (compiled): the same integers and the same float operations
+    in the same order as `planner.distances`, so the result is bit-for-bit the same.
     """
-    a, links, states = candidate.actions, candidate.links, candidate.states
-    das = [jaccard_bits(a, e) for e in expected.action_sets]
-    dcs = [jaccard_bits(links, e) for e in expected.link_sets]
-    best: tuple[float, float, float] | None = None
-    best_index = -1
-    limit = math.inf
-    for index, (ai, li, e_states) in enumerate(expected.rows):
-        da = das[ai]
-        dc = dcs[li]
+    e = expected
+    index, da, dc, ds = _closest_kernel(
+        to_words(candidate.actions & e.action_mask, e.action_width), candidate.actions.bit_count(),
+        to_words(candidate.links & e.link_mask, e.link_width), candidate.links.bit_count(),
+        np.asarray(candidate.states, dtype=np.int64), space.state_words,
+        e.action_words, e.action_counts, e.action_of, e.link_words, e.link_counts, e.link_of,
+        e.states, e.lengths, COMPOSITE_TIE_TOLERANCE)
+    return (da, dc, ds), index
+
+
+_M1 = np.uint64(0x5555555555555555)
+_M2 = np.uint64(0x3333333333333333)
+_M4 = np.uint64(0x0F0F0F0F0F0F0F0F)
+_H01 = np.uint64(0x0101010101010101)
+
+
+@njit(cache=True, inline="always")
+def _popcount(x: np.uint64) -> int:
+    x = x - ((x >> np.uint64(1)) & _M1)
+    x = (x & _M2) + ((x >> np.uint64(2)) & _M2)
+    x = (x + (x >> np.uint64(4))) & _M4
+    return int((x * _H01) >> np.uint64(56))
+
+
+@njit(cache=True)
+def _jaccard_rows(a: np.ndarray, a_count: int, rows: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """`jaccard_bits` of one bitset against each row: 1 - inter / (|a| + |b| - inter), 0 if both empty."""
+    out = np.empty(rows.shape[0])
+    for r in range(rows.shape[0]):
+        inter = 0
+        for w in range(rows.shape[1]):
+            inter += _popcount(a[w] & rows[r, w])
+        if a_count == 0 and counts[r] == 0:
+            out[r] = 0.0
+        else:
+            out[r] = 1.0 - inter / (a_count + counts[r] - inter)
+    return out
+
+
+@njit(cache=True)
+def _closest_kernel(cand_actions, n_actions, cand_links, n_links, cand_states, words,
+                    action_words, action_counts, action_of, link_words, link_counts, link_of,
+                    exp_states, exp_lengths, tol):  # pragma: no cover - compiled
+    das = _jaccard_rows(cand_actions, n_actions, action_words, action_counts)
+    dcs = _jaccard_rows(cand_links, n_links, link_words, link_counts)
+    n = cand_states.shape[0]
+    width = words.shape[1]
+    best = -1
+    limit = np.inf
+    best_da = best_dc = best_ds = 0.0
+    for i in range(exp_lengths.shape[0]):
+        da = das[action_of[i]]
+        dc = dcs[link_of[i]]
         if da + dc >= limit:
-            continue
-        ds = space.sequence_distance(states, e_states)
+            continue  # (da + dc) + ds >= da + dc: this plan cannot be chosen
+        m = exp_lengths[i]
+        if n >= m:
+            total = float(n - m)
+            short = m
+            longest = n
+        else:
+            total = float(m - n)
+            short = n
+            longest = m
+        for j in range(short):
+            a = cand_states[j]
+            b = exp_states[i, j]
+            inter = 0
+            union = 0
+            for w in range(width):
+                inter += _popcount(words[a, w] & words[b, w])
+                union += _popcount(words[a, w] | words[b, w])
+            if union != 0:
+                total += 1.0 - inter / union
+        ds = 0.0 if longest == 0 else total / longest
         composite = da + dc + ds
         if composite < limit:
-            best, best_index = (da, dc, ds), index
-            limit = composite - COMPOSITE_TIE_TOLERANCE
-    assert best is not None
-    return best, best_index
+            best = i
+            best_da, best_dc, best_ds = da, dc, ds
+            limit = composite - tol
+    return best, best_da, best_dc, best_ds
 
 
 class HumanPaths:

@@ -189,7 +189,7 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
     robot, human, space = problem.robot, problem.human, problem.space
     scorer = _Scorer(problem.model)
     humans = HumanPaths(space, human, deadline)
-    expected = ExpectedSet([space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
+    expected = ExpectedSet(space, [space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
                                             goal=True) for plan in problem.expected_plans])
 
     actions = robot.actions
@@ -200,14 +200,18 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
     link_bit = space.link_bit
     masked = space.masked
     pair_cache = space.pair_cache
+    pair_distance = space.pair_distance
     score_cache = scorer.cache
     cell_key = scorer.key
     unreachable_key = cell_key(UNREACHABLE_FEATURES)
-    # Per robot state: [(action, child state, cost, action bit, consumer id, fluent pre, static links,
-    #                    child masked-state id, M_H summary of the child state or None)]
+    # Per robot state (by masked-state id: statics never change, so it identifies the state):
+    # [(action, child state, cost, action bit, consumer id, fluent pre, static links,
+    #   child masked-state id, M_H summary of the child state or None, (consumer id, add mask))]
     successors: dict[int, list[tuple]] = {}
+    goal_of: dict[int, bool] = {}
     static_atoms = ~(robot.fluent_mask | human.fluent_mask)
     static_links = [space.step_links(a.pre_pos & static_atoms, cids[i], {}) for i, a in enumerate(actions)]
+    step_info = [(cids[i], a.add) for i, a in enumerate(actions)]
 
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
@@ -216,18 +220,21 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
     status: Status = "complete"
     max_nodes, max_solutions = budget.max_nodes, budget.max_solutions
 
-    root: _Node = (None, -1, robot.init, 0, 0, 0, 0, space.state_id(robot.init))
+    root_mid = space.state_id(robot.init)
+    # A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id, step info)
+    root: _Node = (None, -1, robot.init, 0, 0, 0, 0, root_mid, None)
     open_list: list[tuple[float, int, _Node]] = [(-math.inf, 0, root)]
     counter = 1
 
-    def successors_of(state: int) -> list[tuple]:
+    def successors_of(state: int, mid: int) -> list[tuple]:
         out = []
         for a in gen.applicable(state):
             act = actions[a]
             child = act.apply(state)
             out.append((a, child, act.cost, 1 << cids[a], cids[a], act.pre_pos & ~static_atoms,
-                        static_links[a], space.state_id(child), humans.get(child)))
-        successors[state] = out
+                        static_links[a], space.state_id(child), humans.get(child), step_info[a]))
+        successors[mid] = out
+        goal_of[mid] = robot.is_goal(state)
         return out
 
     if max_solutions == 0:
@@ -242,24 +249,25 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
                 break
             _, _, node = heappop(open_list)
             nodes += 1
-            _, _, state, g, depth, abits, lbits, _ = node
+            _, _, state, g, depth, abits, lbits, mid, _ = node
 
-            # One walk up the prefix: its states (loop check), its masked states s_1..s_k in
-            # order, and its steps latest-first (producers of the children's preconditions).
-            on_path = set()
+            # One walk up the prefix: its masked states s_1..s_k in order (also the loop check:
+            # masked-state ids identify states) and its steps latest-first (the producers of the
+            # children's preconditions).
             mids = [0] * depth
             steps = []
             n = node
             i = depth
-            while n[0] is not None:
-                on_path.add(n[2])
+            while i:
                 i -= 1
                 mids[i] = n[7]
-                steps.append((cids[n[1]], adds[n[1]]))
+                steps.append(n[8])
                 n = n[0]
-            on_path.add(n[2])
 
-            if robot.is_goal(state):
+            succ = successors.get(mid)
+            if succ is None:
+                succ = successors_of(state, mid)
+            if goal_of[mid]:
                 cand = _candidate(problem, scorer, space, expected, node, steps, lbits, abits, mids,
                                   nodes, time.perf_counter() - start)
                 candidates.append(cand)
@@ -272,15 +280,13 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
                     status = "solution_limit"
                     break
 
-            succ = successors.get(state)
-            if succ is None:
-                succ = successors_of(state)
             children = []
             misses_k: list[tuple] = []
             misses_x: list[tuple[float, float, float]] = []
-            for a, child, cost, abit, cid, pre, slinks, cmid, hs in succ:
+            length = depth + 1
+            for a, child, cost, abit, cid, pre, slinks, cmid, hs, info in succ:
                 cg = g + cost
-                if cg > max_cost or child in on_path:
+                if cg > max_cost or cmid == root_mid or cmid in mids:
                     continue
                 ab = abits | abit
                 lb = lbits | slinks
@@ -319,30 +325,31 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
                         dc = 0.0
                     hstates = hs.states
                     m = len(hstates)
-                    length = depth + 1
                     if length >= m:
                         total = float(length - m)
                         short = m
+                        n_long = length
                     else:
                         total = float(m - length)
                         short = length
-                    for j in range(short):
-                        sj = mids[j] if j < depth else cmid
+                        n_long = m
+                    # dS, summed in step order as planner.distances does (float order matters)
+                    for j in range(short if short < depth else depth):
                         tj = hstates[j]
-                        pk = (sj << 32) | tj
+                        pk = (mids[j] << 32) | tj
                         d = pair_cache.get(pk)
                         if d is None:
-                            sa, sb = masked[sj], masked[tj]
-                            union = (sa | sb).bit_count()
-                            d = 0.0 if union == 0 else 1.0 - (sa & sb).bit_count() / union
-                            pair_cache[pk] = d
+                            d = pair_distance(mids[j], tj)
                         total += d
-                    x = (da, dc, total / (m if m > length else length))
+                    if short > depth:  # the child's own state s_{k+1} against t_{k+1}
+                        d = pair_distance(cmid, hstates[depth])
+                        total += d
+                    x = (da, dc, total / n_long)
                     k = cell_key(x)
                 if k not in score_cache:
                     misses_k.append(k)
                     misses_x.append(x)
-                children.append((k, (node, a, child, cg, depth + 1, ab, lb, cmid), x))
+                children.append((k, (node, a, child, cg, length, ab, lb, cmid, info), x))
             if misses_k:
                 scorer.fill(misses_k, misses_x)
             for k, child_node, x in children:
