@@ -1,0 +1,95 @@
+"""`explicable study check` (app/cli/study.py): table, JSON keys, exit statuses."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from app.cli import cli
+
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
+KEYS = ["problem", "split", "robot_cost", "human_cost", "expected_plans", "optimal_is_expected", "plans_checked"]
+
+
+@pytest.fixture(scope="module")
+def runner() -> CliRunner:
+    return CliRunner()
+
+
+@pytest.fixture(scope="module")
+def car_json(runner: CliRunner) -> list[dict[str, object]]:
+    result = runner.invoke(cli, ["study", "check", str(STUDIES / "car"), "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def test_check_json_has_one_object_per_problem_with_the_documented_keys(car_json: list[dict[str, object]]) -> None:
+    assert len(car_json) == 29
+    for row in car_json:
+        assert list(row)[:len(KEYS)] == KEYS
+        assert row["split"] in ("train", "test")
+        assert isinstance(row["robot_cost"], int) and isinstance(row["human_cost"], int)
+        assert isinstance(row["expected_plans"], int) and row["expected_plans"] >= 1
+        assert isinstance(row["optimal_is_expected"], bool)
+    rows = {r["problem"]: r for r in car_json}
+    assert rows["lane-change-left-1"] == {**rows["lane-change-left-1"], "split": "train", "robot_cost": 6,
+                                          "human_cost": 9, "optimal_is_expected": False, "plans_checked": 4}
+    assert rows["four-way-stop-7"]["optimal_is_expected"] is True
+    assert sum(r["plans_checked"] for r in car_json) == len(list((STUDIES / "car" / "plans").glob("*.plan")))
+
+
+def test_check_prints_a_table(runner: CliRunner) -> None:
+    result = runner.invoke(cli, ["study", "check", str(STUDIES / "car")])
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert "answers to q1, q2, q4, q5, q6, q8" in lines[0]
+    assert lines[1].split()[:4] == ["problem", "split", "robot", "human"]
+    row = next(line for line in lines if line.startswith("four-way-stop-5 "))
+    assert row.split()[:6] == ["four-way-stop-5", "test", "7", "4", "1", "no"]
+    # How many equal-cost problems the optimal plan misses depends on the planner's tie-breaking;
+    # the seven dearer ones it always misses.
+    summary = re.fullmatch(r"test problems: optimal robot plan not expected on (\d+) of 13; "
+                           r"explicable plan dearer on 7, as cheap on 6", lines[-1])
+    assert summary is not None and 7 <= int(summary.group(1)) <= 13
+
+
+def test_base_human_option_uses_the_model_as_shipped(runner: CliRunner) -> None:
+    result = runner.invoke(cli, ["study", "check", str(STUDIES / "car"), "--json", "--base-human"])
+    assert result.exit_code == 0, result.output
+    rows = {r["problem"]: r for r in json.loads(result.stdout)}
+    # Before the questionnaire the modeller expected the robot's own lane change.
+    assert rows["lane-change-left-1"]["optimal_is_expected"] is True
+    assert rows["lane-change-left-1"]["human_cost"] == 6
+
+
+def test_delivery_check(runner: CliRunner) -> None:
+    result = runner.invoke(cli, ["study", "check", str(STUDIES / "delivery"), "--json"])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.stdout)
+    assert len(rows) == 21
+    assert all(r["optimal_is_expected"] is False for r in rows if r["split"] == "test")
+
+
+def test_bad_input_is_one_line_and_exit_2(runner: CliRunner, tmp_path: Path) -> None:
+    root = tmp_path / "car"
+    shutil.copytree(STUDIES / "car", root)
+    questionnaire = root / "questionnaire.toml"
+    questionnaire.write_text(questionnaire.read_text().replace("(not (hazard ?to ?l))", "(not (hazzard ?to ?l))"))
+    result = runner.invoke(cli, ["study", "check", str(root), "--json"])
+    assert result.exit_code == 2
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert "questionnaire.toml: q6 (yes)" in lines[0] and "undefined predicate 'hazzard'" in lines[0]
+    assert "Traceback" not in result.output
+
+
+def test_missing_study_folder_is_exit_2(runner: CliRunner, tmp_path: Path) -> None:
+    result = runner.invoke(cli, ["study", "check", str(tmp_path / "none")])
+    assert result.exit_code == 2
+    assert "not a study folder" in result.stderr
