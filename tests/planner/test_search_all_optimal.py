@@ -14,8 +14,11 @@ from planner.pddl import load_domain, load_problem
 from planner.search import all_optimal_plans, optimal_plan
 from planner.validate import validate
 
-# Small IPC instances where both top-quality planners finish in about a second.
-IPC_SMALL = ["gripper/prob01", "blocks/probBLOCKS-4-0", "transport-opt08-strips/p01"]
+# IPC instances where the top-quality planners finish within seconds; K* runs out of time on
+# elevators p01 (over 20 s), SymK takes 2 s there. (instance, compare with K* too)
+IPC_SMALL = [("gripper/prob01", True), ("blocks/probBLOCKS-4-0", True), ("blocks/probBLOCKS-6-0", True),
+             ("transport-opt08-strips/p01", True), ("transport-opt08-strips/p02", True),
+             ("parcprinter-opt11-strips/p01", True), ("elevators-opt08-strips/p01", False)]
 
 
 def _check_plan_set(task, plans, cost) -> None:
@@ -59,8 +62,8 @@ def test_equals_kstar_on_a_task_without_zero_cost_actions(tmp_path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("instance_id", IPC_SMALL)
-def test_equals_symk_and_kstar_on_small_ipc_instances(instance_id: str) -> None:
+@pytest.mark.parametrize(("instance_id", "with_kstar"), [pytest.param(*i, id=i[0]) for i in IPC_SMALL])
+def test_equals_symk_and_kstar_on_small_ipc_instances(instance_id: str, with_kstar: bool) -> None:
     inst = ipc_instance(instance_id)
     d = load_domain(inst.domain)
     task = ground(d, load_problem(inst.problem, d))
@@ -68,7 +71,8 @@ def test_equals_symk_and_kstar_on_small_ipc_instances(instance_id: str) -> None:
     assert found.complete and found.cost == inst.cost
     ours = set(found.plans)
     assert ours == symk_all_optimal(inst.domain, inst.problem)
-    assert ours == kstar_all_optimal(inst.domain, inst.problem)
+    if with_kstar:
+        assert ours == kstar_all_optimal(inst.domain, inst.problem)
     _check_plan_set(task, found.plans, found.cost)
 
 
