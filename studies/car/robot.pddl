@@ -3,6 +3,11 @@
 ; The road is a grid of cells (segment, lane): segments run in the driving direction (next),
 ; lanes side by side (leftof ?l1 ?l2: l1 is directly left of l2). Only the autonomous car acts;
 ; the other cars (human drivers, a parked police car) stand still and block the cells they occupy.
+; Problems name the straight-road lanes l1 (leftmost), l2, l3 and the segments s0, s1, ...; at a
+; four-way stop the car comes up lane south-in to the stop line and crosses to segment x1 of
+; north-out (straight), west-out (left) or east-out (right), while the other cars wait at the
+; stop lines of north-in, east-in and west-in; a car with priority crosses at the tick
+; (crossesat c t) names, and the clock advances one tick per wait.
 ;
 ; What the robot does that people do not expect, and the paper's questionnaire probes:
 ; - it may move along (accelerate, slowdown) while half-way through a lane change (it sets its
