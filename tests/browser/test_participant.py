@@ -161,3 +161,25 @@ def test_delivery_plan_page_screenshot(server: LiveServer, browser) -> None:  # 
     label_plan(page, screenshot="delivery-plan.png")
     assert (ARTIFACTS / "delivery-plan.png").stat().st_size > 10_000
     assert not errors, errors
+
+
+def test_label_saved_after_the_connection_comes_back(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+    page = browser.new_page()
+    consent_and_start(page, server, "car", "offline")
+    page.locator("body").click(position={"x": 5, "y": 5})
+    watch_and_label(page, 1, "e")
+    page.keyboard.press("ArrowRight")
+    page.wait_for_selector("#step-2 fieldset:not([disabled])")
+    browser.set_offline(True)
+    page.keyboard.press("i")
+    page.wait_for_selector("#status-2.failed")
+    assert "retrying" in page.locator("#status-2").inner_text()
+    assert page.locator("#connection").is_visible()
+    assert page.locator("#submit-plan").is_disabled()
+    browser.set_offline(False)
+    page.wait_for_selector("#status-2.saved", timeout=20_000)
+    assert page.locator("#connection").is_hidden()
+    assignment = int(page.url.rsplit("/", 1)[1])
+    with db(server) as s:
+        labels = s.scalars(select(Label).where(Label.assignment_id == assignment).order_by(Label.step)).all()
+        assert [(label.step, label.value) for label in labels] == [(1, 1), (2, 0)]
