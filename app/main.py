@@ -19,6 +19,7 @@ from app.db import database_reachable, make_engine, make_session_factory
 from app.deps import NoSession
 from app.errors import AppError
 from app.routes import participant
+from app.schemas import ErrorBody, Health
 from app.templating import is_htmx, render
 
 
@@ -50,7 +51,7 @@ async def handle_error(request: Request, exc: Exception) -> Response:
         return RedirectResponse(f"/s/{exc.slug}", status_code=303)
     status, title, message = _describe(exc)
     if "application/json" in request.headers.get("accept", ""):
-        return JSONResponse({"error": title, "detail": message}, status_code=status)
+        return JSONResponse(ErrorBody(error=title, detail=message).model_dump(), status_code=status)
     if is_htmx(request):
         return render(request, "error.html", {"title": title, "message": message, "status": status},
                       status_code=status, block="error_message")
@@ -75,8 +76,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def healthz() -> JSONResponse:
         """200 when the database answers, 503 otherwise (for load balancers and `make run`)."""
         if database_reachable(engine):
-            return JSONResponse({"status": "ok", "database": "reachable"})
-        return JSONResponse({"status": "unavailable", "database": "unreachable"}, status_code=503)
+            return JSONResponse(Health(status="ok", database="reachable").model_dump())
+        return JSONResponse(Health(status="unavailable", database="unreachable").model_dump(), status_code=503)
 
     @app.middleware("http")
     async def security_headers(request: Request, call_next):  # type: ignore[no-untyped-def]

@@ -127,10 +127,9 @@ def study_import(
     """
     from sqlalchemy.exc import SQLAlchemyError
 
-    from planner.errors import PlannerError
-
     from app.db import make_engine, make_session_factory, run_write
     from app.services.importer import ImportResult, database_has_studies, import_package, load_package
+    from planner.errors import PlannerError
 
     settings = _settings()
     packages = []
@@ -163,3 +162,40 @@ def study_import(
     for r in results:
         where = f"version {r.version}" if r.version else "database not empty"
         typer.echo(f"{r.slug}: {r.status} ({where}; {r.problems} problems, {r.plans} plans) from {r.source}")
+
+
+@study_app.command("phase")
+def study_phase(
+    slug: Annotated[str, typer.Argument(help="The study, as in its link /s/SLUG.")],
+    phase: Annotated[str, typer.Argument(help="train (labelling + questionnaire) or test (labelling only).")],
+    json_output: JsonOption = False,
+) -> None:
+    """Set which phase's plans new participants of a study label (existing ones keep theirs)."""
+    from sqlalchemy import select
+
+    from app.db import make_engine, make_session_factory, run_write
+    from app.models import Study
+
+    if phase not in ("train", "test"):
+        fail(f"{slug}: phase must be train or test, not {phase!r}")
+    settings = _settings()
+    engine = make_engine(settings)
+
+    def work(session):  # type: ignore[no-untyped-def]
+        study = session.scalar(select(Study).where(Study.slug == slug))
+        if study is None:
+            return None
+        study.current_phase = phase
+        return study.slug
+
+    try:
+        with make_session_factory(engine)() as session:
+            found = run_write(session, work)
+    finally:
+        engine.dispose()
+    if found is None:
+        fail(f"{slug}: no such study in {_redact(settings.database_url)}")
+    if json_output:
+        print_json({"slug": slug, "phase": phase})
+    else:
+        typer.echo(f"{slug}: new participants now label the {phase} plans")

@@ -28,6 +28,7 @@ from app.deps import (
 )
 from app.errors import InvalidInput
 from app.models import Assignment, Label, Participant, StepShown, Study, StudyVersion, utcnow
+from app.schemas import LabelSaved, StepShownAck
 from app.security import anonymous_id, check_form_token, issue_form_token, new_secret
 from app.services import flow
 from app.services.wording import describe_action, describe_atom, phrase_order
@@ -283,7 +284,7 @@ async def step_shown(request: Request, study: StudyDep, participant: Participant
 
     run_write(session, work)
     if is_htmx(request) or _wants_json(request):
-        return JSONResponse({"step": step, "shown": True})
+        return JSONResponse(StepShownAck(step=step).model_dump())
     return _see_other(f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
 
 
@@ -303,7 +304,7 @@ def save_label(request: Request, study: StudyDep, participant: ParticipantFormDe
     now = utcnow()
     label = run_write(session, lambda s: flow.record_label(s, participant, assignment, step, label_value, now))
     if _wants_json(request):
-        return JSONResponse({"step": step, "value": label.value, "saved": True})
+        return JSONResponse(LabelSaved(step=step, value=label.value).model_dump())
     if is_htmx(request):
         return _page(request, settings, participant, "plan.html",
                      {"row": {"step": step, "label": label.value}, "saved": True}, block="label_status")

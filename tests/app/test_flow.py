@@ -11,7 +11,7 @@ from sqlalchemy.orm import Session
 from webtest_support import PLAN_KEY, Walker, csrf_of, import_into, tiny_study
 
 from app.config import Settings
-from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown
+from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown, Study
 
 
 def count(session: Session, model: type) -> int:
@@ -229,3 +229,18 @@ def test_pages_without_session_redirect_to_the_study_link(settings: Settings, cl
     r = client.get("/s/tiny/instructions")
     assert r.status_code == 303 and r.headers["location"] == "/s/tiny"
     assert client.post("/s/tiny/start", data={"csrf": "x"}).status_code == 403
+
+
+def test_test_phase_participants_label_test_plans_without_questionnaire(settings: Settings, client: TestClient,
+                                                                         engine) -> None:
+    import_into(settings, tiny_study(plans=6, test_plans=4, k=2, n=3))
+    with Session(engine) as s:
+        s.execute(Study.__table__.update().values(current_phase="test"))
+        s.commit()
+    page = Walker(client, pid="tester").complete()
+    assert page.url.path == "/s/tiny/done"
+    with Session(engine) as s:
+        p = s.scalar(select(Participant))
+        assert p.phase == "test"
+        assert {a.plan.phase for a in s.scalars(select(Assignment))} == {"test"}
+        assert count(s, QuestionnaireAnswer) == 0

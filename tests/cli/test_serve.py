@@ -113,3 +113,16 @@ def test_cli_import_does_not_load_the_web_stack() -> None:
              "if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=REPO, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_study_phase_switches_new_participants_to_test_plans(env: dict[str, str]) -> None:
+    run(env, "db", "upgrade")
+    run(env, "study", "import", CAR)
+    code, out, _ = run(env, "study", "phase", "car", "test", "--json")
+    assert code == 0 and json.loads(out) == {"slug": "car", "phase": "test"}
+    engine = create_engine(env["DATABASE_URL"])
+    with Session(engine) as s:
+        assert s.scalar(select(Study.current_phase)) == "test"
+    engine.dispose()
+    assert run(env, "study", "phase", "car", "later")[0] == 2
+    assert run(env, "study", "phase", "nope", "test")[0] == 2
