@@ -3,10 +3,12 @@
     .venv/bin/python bench/planner.py [--repeats 3] [--heuristics blind,lmcut] [--all] [--json]
 
 For each instance and heuristic, as medians over `--repeats` runs:
-- built-in A* (planner.search): states expanded, search seconds (grounding excluded), expansions
-  per second;
+- built-in A* (planner.search): states expanded, search CPU seconds (grounding excluded),
+  expansions per second;
 - Fast Downward (the up-fast-downward wheel) with `astar(blind())` / `astar(lmcut())`: its own
-  "Expanded N state(s)" and "Search time" (translation and preprocessing excluded, as for ours);
+  "Expanded N state(s)" and "Search time" (CPU time, as Fast Downward's timer measures it;
+  translation excluded, as grounding is for ours). CPU time on both sides keeps the ratio fair
+  on a machine shared with other work;
 - the ratio of Fast Downward's expansions per second to ours (how many times faster C++ is).
 The two searches expand different numbers of states (tie-breaking, Fast Downward's SAS+
 encoding and its LM-cut implementation differ), so the rate is the comparable figure; both
@@ -22,6 +24,7 @@ import csv
 import json
 import statistics
 import sys
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -37,6 +40,7 @@ from planner.search import optimal_plan  # noqa: E402
 IPC = (ROOT / ".." / "shared" / "ipc").resolve()
 DEFAULT = ["blocks/probBLOCKS-6-0", "elevators-opt08-strips/p01", "elevators-opt08-strips/p02",
            "gripper/prob03", "parcprinter-opt11-strips/p01", "transport-opt08-strips/p02"]
+MIN_FD_SECONDS = 0.001
 FD_SEARCH = {"blind": "astar(blind())", "lmcut": "astar(lmcut())", "hmax": "astar(hmax())"}
 
 
@@ -53,8 +57,10 @@ class Row:
     fd_rate: float
 
     @property
-    def ratio(self) -> float:
-        return self.fd_rate / self.ours_rate if self.ours_rate else float("inf")
+    def ratio(self) -> float | None:
+        if self.fd_seconds < MIN_FD_SECONDS or not self.ours_rate:
+            return None
+        return self.fd_rate / self.ours_rate
 
 
 def instances(include_all: bool) -> list[tuple[str, Path, Path]]:
@@ -71,7 +77,12 @@ def instances(include_all: bool) -> list[tuple[str, Path, Path]]:
 def measure(ident: str, domain: Path, problem: Path, heuristic: str, repeats: int, time_limit: float) -> Row:
     d = load_domain(domain)
     task = ground(d, load_problem(problem, d))
-    ours = [optimal_plan(task, heuristic=heuristic, time_limit=time_limit) for _ in range(repeats)]
+    ours = []
+    cpu: list[float] = []
+    for _ in range(repeats):
+        started = time.process_time()
+        ours.append(optimal_plan(task, heuristic=heuristic, time_limit=time_limit))
+        cpu.append(time.process_time() - started)
     fd = [solve(domain, problem, search=FD_SEARCH[heuristic], time_limit=time_limit) for _ in range(repeats)]
     for r in ours + fd:
         if r.status != "solved":
@@ -79,12 +90,11 @@ def measure(ident: str, domain: Path, problem: Path, heuristic: str, repeats: in
     if {r.cost for r in ours} != {r.cost for r in fd}:
         raise SystemExit(f"{ident} ({heuristic}): the planners disagree on the optimal cost")
     o_exp = ours[0].expanded
-    o_sec = statistics.median(r.seconds for r in ours)
+    o_sec = statistics.median(cpu)
     f_exp = fd[0].expanded or 0
-    # Fast Downward prints search time with microsecond resolution; guard against a 0.000000s.
-    f_sec = max(statistics.median(r.search_seconds or 0.0 for r in fd), 1e-6)
+    f_sec = statistics.median(r.search_seconds or 0.0 for r in fd)
     return Row(ident, heuristic, ours[0].cost, o_exp, o_sec, o_exp / o_sec if o_sec else 0.0,
-               f_exp, f_sec, f_exp / f_sec)
+               f_exp, f_sec, f_exp / f_sec if f_sec else 0.0)
 
 
 def print_table(rows: list[Row]) -> None:
@@ -93,14 +103,18 @@ def print_table(rows: list[Row]) -> None:
     print(head)
     print("-" * len(head))
     for r in rows:
+        fd_rate = "-" if r.fd_seconds < MIN_FD_SECONDS else f"{r.fd_rate:.0f}"
         print(f"{r.instance:<32} {r.heuristic:<6} {r.cost!s:>7} | {r.ours_expanded:>12} {r.ours_seconds:>8.3f} "
-              f"{r.ours_rate:>9.0f} | {r.fd_expanded:>9} {r.fd_seconds:>8.4f} {r.fd_rate:>10.0f} | "
-              f"{r.ratio:>7.1f}")
+              f"{r.ours_rate:>9.0f} | {r.fd_expanded:>9} {r.fd_seconds:>8.4f} {fd_rate:>10} | "
+              f"{'-' if r.ratio is None else f'{r.ratio:.1f}':>7}")
     for h in sorted({r.heuristic for r in rows}):
-        ratios = [r.ratio for r in rows if r.heuristic == h]
+        ratios = [r.ratio for r in rows if r.heuristic == h and r.ratio is not None]
         ours = [r.ours_rate for r in rows if r.heuristic == h]
-        print(f"median over instances, {h}: built-in {statistics.median(ours):.0f} expansions/s, "
-              f"Fast Downward {statistics.median(ratios):.1f}x faster per expansion")
+        fd = [r.fd_rate for r in rows if r.heuristic == h and r.ratio is not None]
+        if ratios:
+            print(f"median over instances, {h}: built-in {statistics.median(ours):.0f} expansions/s, "
+                  f"Fast Downward {statistics.median(fd):.0f} expansions/s, "
+                  f"median ratio {statistics.median(ratios):.1f}x")
 
 
 def main(argv: list[str] | None = None) -> None:
