@@ -104,6 +104,9 @@ def plan_command(
     heuristic: Annotated[HeuristicChoice, typer.Option("--heuristic",
                                                        help="Built-in planner's admissible heuristic.")] = (
         HeuristicChoice.lmcut),
+    search: Annotated[str | None, typer.Option("--search", help="Fast Downward search, e.g. 'astar(blind())' "
+                                               "(default: astar(lmcut()), i.e. --alias seq-opt-lmcut).",
+                                               show_default=False)] = None,
     json_output: JsonOpt = False,
 ) -> None:
     """A cost-optimal plan (or all of them). Exit 0 solved, 1 proven unsolvable, 3 out of time."""
@@ -115,15 +118,17 @@ def plan_command(
             fail("--all-optimal needs --planner builtin: Fast Downward returns one plan", EXIT_BAD_INPUT)
         if time_limit <= 0:
             fail("--time-limit must be positive for Fast Downward", EXIT_BAD_INPUT)
-        from planner.fast_downward import solve
+        from planner.fast_downward import DEFAULT_SEARCH, solve
 
-        fd = solve(domain, problem, time_limit=time_limit)
+        fd = solve(domain, problem, time_limit=time_limit, search=search or DEFAULT_SEARCH)
         status, plan, cost = fd.status, fd.plan, fd.cost
         out = {"status": status, "cost": cost, "plan": list(plan) if plan is not None else None,
                "planner": planner.value, "seconds": round(fd.seconds, 6), "expanded": fd.expanded}
         plans = None
         complete = None
     else:
+        if search is not None:
+            fail("--search is a Fast Downward option: add --planner fast-downward", EXIT_BAD_INPUT)
         task = load_task(domain, problem)
         if all_optimal:
             from planner.search import all_optimal_plans

@@ -149,8 +149,6 @@ def test_plan_exits_1_on_a_proven_unsolvable_problem(files, planner: str) -> Non
 
 
 def test_plan_exits_3_when_out_of_time() -> None:
-    """Fast Downward's own timeout mapping is tested in tests/planner/test_fast_downward.py: the CLI
-    has no flag for a slower search, and it solves every IPC instance here within a second."""
     inst = ipc_instance("woodworking-opt11-strips/p01")  # blind search needs ~40 s
     r = run("plan", str(inst.domain), str(inst.problem), "--heuristic", "blind", "--time-limit", "0.5", "--json")
     assert r.exit_code == 3
@@ -158,6 +156,17 @@ def test_plan_exits_3_when_out_of_time() -> None:
     assert out["status"] == "timeout" and out["cost"] is None and out["plan"] is None
     r = run("plan", str(inst.domain), str(inst.problem), "--heuristic", "blind", "--time-limit", "0.5")
     assert r.exit_code == 3 and "out of time" in r.stderr
+
+
+def test_fast_downward_out_of_time_and_its_search_option() -> None:
+    inst = ipc_instance("woodworking-opt11-strips/p01")
+    r = run("plan", str(inst.domain), str(inst.problem), "--planner", "fast-downward", "--search", "astar(blind())",
+            "--time-limit", "1", "--json")
+    assert r.exit_code == 3 and json.loads(r.stdout)["status"] == "timeout"
+    r = run("plan", str(inst.domain), str(inst.problem), "--planner", "fast-downward", "--search", "astar(bad())")
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "search input error" in r.stderr
+    r = run("plan", str(inst.domain), str(inst.problem), "--search", "astar(blind())")
+    assert r.exit_code == 2 and "--search is a Fast Downward option" in r.stderr
 
 
 def test_all_optimal_is_refused_for_fast_downward(files) -> None:
