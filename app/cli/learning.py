@@ -192,6 +192,10 @@ def simulate_labels_command(
                                          help="Probability of flipping each label.")] = 0.1,
     split: Annotated[str, typer.Option("--split", help="Plans of the 'train', 'test' or 'all' "
                                                        "problems.")] = "train",
+    criterion: Annotated[str, typer.Option(
+        "--criterion", help="'expected': a step is explicable when its action is in the distance-"
+                            "minimizing expected plan and M_H allows it there; 'optimal': when it "
+                            "starts a cost-optimal M_H continuation.")] = "expected",
     human: Annotated[Path | None, typer.Option("--human", help=_HUMAN_HELP)] = None,
     reference_answers: Annotated[bool, typer.Option("--reference-answers", help=_REFERENCE_HELP)] = False,
     limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
@@ -205,10 +209,13 @@ def simulate_labels_command(
 
     if split not in ("train", "test", "all"):
         fail(f"--split: expected 'train', 'test' or 'all', got '{split}'")
+    if criterion not in ("expected", "optimal"):
+        fail(f"--criterion: expected 'expected' or 'optimal', got '{criterion}'")
     loaded = load_study(study)
     human_domain, _ = _current_human(loaded, human, reference_answers, None)
     rows = simulate_labels(loaded, participants=participants, seed=seed, noise=noise,
-                           split=split, human=human_domain, limit=limit)  # type: ignore[arg-type]
+                           split=split, human=human_domain, limit=limit,  # type: ignore[arg-type]
+                           criterion=criterion)  # type: ignore[arg-type]
     if not rows:
         fail(f"{study}: no candidate plans on the {split} problems to label", EXIT_NEGATIVE)
     write_labels(rows, output)
@@ -216,7 +223,8 @@ def simulate_labels_command(
     explicable = sum(r.label for r in rows)
     if as_json:
         print_json({"output": str(output), "rows": len(rows), "plans": plans, "participants": participants,
-                    "seed": seed, "noise": noise, "split": split, "explicable_fraction": explicable / len(rows)})
+                    "seed": seed, "noise": noise, "split": split, "criterion": criterion,
+                    "explicable_fraction": explicable / len(rows)})
         return
     typer.echo(f"{len(rows)} label(s) of {plans} plan(s) by {participants} simulated participant(s) "
                f"written to {output} ({explicable / len(rows):.1%} explicable)")

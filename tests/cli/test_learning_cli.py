@@ -143,6 +143,11 @@ def test_features_against_another_m_h(tmp_path, pipeline):
 def test_simulate_labels_options_are_checked(tmp_path):
     code, _, err = invoke("simulate-labels", str(STUDY), "-o", str(tmp_path / "L.csv"), "--split", "dev")
     assert code == 2 and "--split" in err
+    code, _, err = invoke("simulate-labels", str(STUDY), "-o", str(tmp_path / "L.csv"), "--criterion", "x")
+    assert code == 2 and "--criterion" in err
+    code, out, _ = invoke("simulate-labels", str(STUDY), "-o", str(tmp_path / "L.csv"), "--criterion", "optimal",
+                          "--json")
+    assert code == 0 and json.loads(out)["criterion"] == "optimal"
     code, out, _ = invoke("simulate-labels", str(STUDY), "-o", str(tmp_path / "L.csv"), "--split", "test", "--json")
     assert code == 0 and json.loads(out)["plans"] == 2
     code, _, err = invoke("simulate-labels", str(tmp_path / "nowhere"), "-o", str(tmp_path / "L.csv"))

@@ -31,7 +31,7 @@ from planner.learning import FEATURES_VERSION, human_model_hash
 from planner.mapping import parse_mapping
 from planner.pddl import parse_domain, parse_problem
 from planner.search import all_optimal_plans
-from planner.synthetic import judge_steps, simulate_labels
+from planner.synthetic import judge_optimal, judge_steps, simulate_labels
 
 ROBOT = """
 (define (domain lane-r)
@@ -238,3 +238,31 @@ def test_simulated_labels_are_seeded_complete_and_noisy_at_the_asked_rate(tmp_pa
     with pytest.raises(ValueError):
         simulate_labels(STUDY, participants=0)
     assert simulate_labels(STUDY, split="test") == []
+
+
+def test_optimal_criterion_judges_steps_by_the_m_h_cost_to_go():
+    robot_task, human_task = ground_pair(STUDY.robot, STUDY.human, STUDY.problems[0].problem)
+    mapping = STUDY.mapping
+    # h*_H: moving needs the light. Light last: M_H cannot move in the dark (0, 0), then the
+    # light is the one optimal step left (h* = 1 = c(lighton) + 0).
+    assert judge_optimal(robot_task, human_task, PLANS["lane-1.late"][1], mapping) == [0, 0, 1]
+    # Light in the middle: at c1 in the dark h* = 2 = 1 + h*(light, c1) = 1 + 1.
+    assert judge_optimal(robot_task, human_task, ("move c0 c1", "lighton", "move c1 c2"), mapping) == [0, 1, 1]
+    # A wasted wait: h*(light, c0) = 2 but waiting leaves it 2, so 1 + 2 != 2.
+    assert judge_optimal(robot_task, human_task, ("lighton", "wait1 c0", "move c0 c1", "move c1 c2"),
+                         mapping) == [1, 0, 1, 1]
+    # Where M_H cannot reach the goal at all, nothing is explicable.
+    dark = make_study(HUMAN.replace("(:action lighton :parameters () :precondition (and (not (light))) "
+                                    ":effect (and (light)))", ""))
+    r, h = ground_pair(dark.robot, dark.human, dark.problems[0].problem)
+    assert judge_optimal(r, h, PLANS["lane-1.early"][1], dark.mapping) == [0, 0, 0]
+
+
+def test_simulated_labels_with_the_optimal_criterion():
+    a = simulate_labels(STUDY, participants=2, noise=0.0, criterion="optimal")
+    by = {(r.plan_id, r.participant, r.step): r.label for r in a}
+    assert [by[("lane-1.late", "sim-1", k)] for k in (1, 2, 3)] == [0, 0, 1]
+    assert [by[("lane-1.early", "sim-2", k)] for k in (1, 2, 3)] == [1, 1, 1]
+    assert a == simulate_labels(STUDY, participants=2, noise=0.0, criterion="optimal")
+    with pytest.raises(ValueError, match="criterion"):
+        simulate_labels(STUDY, criterion="psychic")  # type: ignore[arg-type]
