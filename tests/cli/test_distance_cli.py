@@ -138,3 +138,11 @@ def test_unsolvable_human_model_is_a_negative_answer(files, tmp_path):
     (tmp_path / "stuck.pddl").write_text(HUMAN.replace("(and (not (light)))", "(and (light))"))
     code, _, err = run(files, human=str(tmp_path / "stuck.pddl"))
     assert code == 1 and "no plan" in err
+
+
+def test_out_of_time_is_status_3_and_a_bad_mapping_status_2(files, tmp_path):
+    code, out, err = run(files, "--time-limit", "0")
+    assert code == 3 and out == "" and "out of time" in err
+    (tmp_path / "bad.toml").write_text('[actions]\nnope = "wait1"\n')
+    code, _, err = run(files, "--mapping", str(tmp_path / "bad.toml"))
+    assert code == 2 and "human action 'nope'" in err
