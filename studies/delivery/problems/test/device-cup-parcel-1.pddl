@@ -1,5 +1,5 @@
-; Bring a laptop and a coffee from the kitchen to the employee desk; the robot starts at
-; the reception, where a parcel has to move from the front desk to the side table.
+; Take a parcel from the kitchen to the reception's front desk, and a laptop and a coffee
+; from the reception to the employee desk.
 (define (problem device-cup-parcel-1)
   (:domain delivery)
   (:objects
@@ -9,7 +9,7 @@
     laptop - device
     coffee - cup)
   (:init
-    (robotat reception)
+    (robotat kitchen)
     (handempty)
     (tray tray)
     (placeat counter kitchen)
@@ -21,16 +21,16 @@
     (placeat desk employee-desk)
     (placeat coaster employee-desk)
     (placeat tray employee-desk)
-    (inplace laptop counter)
-    (onplace laptop counter)
+    (inplace laptop front-desk)
+    (onplace laptop front-desk)
     (clear laptop)
-    (inplace coffee sink)
-    (onplace coffee sink)
+    (inplace coffee side-table)
+    (onplace coffee side-table)
     (clear coffee)
-    (inplace parcel1 front-desk)
-    (onplace parcel1 front-desk)
+    (inplace parcel1 counter)
+    (onplace parcel1 counter)
     (clear parcel1)
-    (emptyplace side-table)
+    (emptyplace sink)
     (emptyplace desk)
     (emptyplace coaster)
     (emptyplace tray)
@@ -53,5 +53,5 @@
   (:goal (and
     (onplace laptop desk)
     (onplace coffee coaster)
-    (onplace parcel1 side-table)))
+    (onplace parcel1 front-desk)))
   (:metric minimize (total-cost)))

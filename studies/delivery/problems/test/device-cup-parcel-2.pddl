@@ -1,5 +1,5 @@
 ; A phone lies on a parcel on the kitchen counter; take the phone and a coffee to the
-; employee desk and the parcel to the reception.
+; employee desk (the parcel stays).
 (define (problem device-cup-parcel-2)
   (:domain delivery)
   (:objects
@@ -52,6 +52,5 @@
     (= (total-cost) 0))
   (:goal (and
     (onplace phone desk)
-    (onplace coffee coaster)
-    (onplace parcel1 front-desk)))
+    (onplace coffee coaster)))
   (:metric minimize (total-cost)))
