@@ -244,3 +244,61 @@ def test_a_goal_node_is_still_expanded() -> None:
     plans = {c.plan for c in result.candidates}
     assert ("move c0-0 c1-0",) in plans
     assert ("move c0-0 c1-0", "beacon-on") in plans
+
+
+# ------------------------------------------------------------------------ must show (the studies)
+
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
+
+
+def _trained_on_synthetic_labels(study):  # type: ignore[no-untyped-def]
+    """M_H after the published questionnaire answers, and Exp trained on simulated participants'
+    labels of the study's training plans against that M_H (the platform's own train())."""
+    from planner.features import build_features
+    from planner.learning import train
+    from planner.pddl.printer import print_domain
+    from planner.study import reference_human
+    from planner.synthetic import simulate_labels
+
+    human, _ = reference_human(study)
+    labels = simulate_labels(study, participants=4, seed=0, noise=0.1, split="train", human=human)
+    rows = build_features(study, labels, human=human, human_text=print_domain(human))
+    report = train([(r.action, r.causal_link, r.state_sequence) for r in rows], [r.score for r in rows],
+                   [r.problem for r in rows], seed=0)
+    return human, report.estimator
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("slug", ["car", "delivery"])
+def test_most_explicable_plan_differs_from_the_optimal_one_where_that_is_not_expected(slug: str) -> None:
+    """On every test problem: the best candidate never scores below Fast Downward's cost-optimal
+    M_R plan, and differs from it wherever that plan is not one of E(P_H). The bound admits the
+    cheapest expected plan that M_R can run (at least optimal cost + 3), as a researcher would set it."""
+    from planner.fast_downward import solve
+    from planner.grounding import ground_pair
+    from planner.reconcile import score_plan
+    from planner.study import load_study, mapping_for
+
+    study = load_study(STUDIES / slug)
+    human, estimator = _trained_on_synthetic_labels(study)
+    mapping = mapping_for(study.mapping, human)
+    compiled = compile_model(estimator)
+    not_expected = 0
+    for problem in (p for p in study.problems if p.split == "test"):
+        robot, human_task = ground_pair(study.robot, human, problem.problem)
+        plans, complete = expected_plans(human_task)
+        inp = SearchInput(robot, human_task, compiled, plans, mapping, complete)
+        fd = solve(study.root / "robot.pddl", problem.path, time_limit=60)
+        assert fd.status == "solved" and fd.plan is not None and fd.cost is not None
+        optimal = score_plan(inp, fd.plan)
+        runnable = [validate(robot, e).cost for e in plans if validate(robot, e).valid]
+        bound = max([fd.cost + 3] + ([min(runnable)] if runnable else []))
+        result = reconcile(inp, max_cost=bound, budget=Budget(max_nodes=300_000, time_limit=60, max_solutions=None))
+        best = result.best
+        assert best is not None, problem.name
+        assert best.score >= optimal.score, problem.name
+        assert best.score == estimator.predict(np.asarray([best.distances.vector()]))[0]
+        if tuple(mapping.canonical_robot(s) for s in fd.plan) not in set(plans):
+            not_expected += 1
+            assert best.plan != tuple(fd.plan), (problem.name, best.score, optimal.score)
+    assert not_expected >= 1
