@@ -82,6 +82,7 @@ def features_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Compute (dA, dC, dS) and the score of every labelled (plan, participant) pair."""
+    from planner.distances import NoExpectedPlanError
     from planner.features import FeaturesTimeout, build_features, read_labels, write_features
     from planner.study import load_study
 
@@ -93,6 +94,8 @@ def features_command(
                               time_limit=time_limit, source=str(labels))
     except FeaturesTimeout as exc:
         fail(exc, EXIT_TIMEOUT)
+    except NoExpectedPlanError as exc:
+        fail(exc, EXIT_NEGATIVE)
     write_features(rows, output)
     plans: dict[str, dict[str, Any]] = {}
     for r in rows:
@@ -203,7 +206,8 @@ def simulate_labels_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Write LABELS.csv from simulated participants (seeded, reproducible; see planner/synthetic.py)."""
-    from planner.features import write_labels
+    from planner.distances import NoExpectedPlanError
+    from planner.features import FeaturesTimeout, write_labels
     from planner.study import load_study
     from planner.synthetic import simulate_labels
 
@@ -213,9 +217,14 @@ def simulate_labels_command(
         fail(f"--criterion: expected 'expected' or 'optimal', got '{criterion}'")
     loaded = load_study(study)
     human_domain, _ = _current_human(loaded, human, reference_answers, None)
-    rows = simulate_labels(loaded, participants=participants, seed=seed, noise=noise,
-                           split=split, human=human_domain, limit=limit,  # type: ignore[arg-type]
-                           criterion=criterion)  # type: ignore[arg-type]
+    try:
+        rows = simulate_labels(loaded, participants=participants, seed=seed, noise=noise,
+                               split=split, human=human_domain, limit=limit,  # type: ignore[arg-type]
+                               criterion=criterion)  # type: ignore[arg-type]
+    except FeaturesTimeout as exc:
+        fail(exc, EXIT_TIMEOUT)
+    except NoExpectedPlanError as exc:
+        fail(exc, EXIT_NEGATIVE)
     if not rows:
         fail(f"{study}: no candidate plans on the {split} problems to label", EXIT_NEGATIVE)
     write_labels(rows, output)

@@ -191,3 +191,13 @@ def test_train_refuses_a_file_as_model_folder_before_training(tmp_path):
     code, out, err = invoke("train", str(tmp_path / "F.csv"), "-o", str(tmp_path / "M"), "--force")
     assert code == 2 and out == "" and "is not a folder" in err and "Traceback" not in err
     assert (tmp_path / "M").read_text() == "not a folder"
+
+
+def test_unsolvable_m_h_is_status_1(tmp_path, pipeline):
+    stuck = tmp_path / "stuck.pddl"
+    stuck.write_text((STUDY / "human.pddl").read_text().replace("(and (not (light)))", "(and (light))"))
+    code, _, err = invoke("features", str(STUDY), str(pipeline["tmp"] / "LABELS.csv"), "-o", str(tmp_path / "F.csv"),
+                          "--human", str(stuck))
+    assert code == 1 and "no plan" in err
+    code, _, err = invoke("simulate-labels", str(STUDY), "-o", str(tmp_path / "L.csv"), "--human", str(stuck))
+    assert code == 1 and "no plan" in err
