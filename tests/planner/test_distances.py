@@ -300,3 +300,14 @@ def test_sequence_distance_formula(a, b):
     expected = 0.0 if n == 0 else (sum(state_distance(x, y) for x, y in zip(a, b)) + n - m) / n
     assert sequence_distance(a, b, 0xFF) == pytest.approx(expected)
     assert sequence_distance(a, b, 0xFF) == sequence_distance(b, a, 0xFF)
+
+
+@settings(max_examples=60, deadline=None)
+@given(plans(ROBOT_TASK), st.lists(plans(HUMAN_TASK), min_size=1, max_size=5))
+def test_features_pick_the_first_least_composite_expected_plan(p, expected):
+    f = features(ROBOT_TASK, HUMAN_TASK, p, expected, MAPPING, vocabulary=VOCAB)
+    composites = [distances(*_traces(p, q, LinkMode.NGUYEN), MASK).composite for q in expected]
+    least = min(composites)
+    assert f.expected_index == next(i for i, c in enumerate(composites) if c <= least + 1e-12)
+    assert f.distances.composite == composites[f.expected_index]
+    assert f.expected_plan == tuple(expected[f.expected_index]) and f.expected_count == len(expected)
