@@ -32,10 +32,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # This file is named planner.py: put the repository first so `planner` is the package, not us.
 sys.path.insert(0, str(ROOT))
 
-from planner.fast_downward import solve  # noqa: E402
-from planner.grounding import ground  # noqa: E402
-from planner.pddl import load_domain, load_problem  # noqa: E402
-from planner.search import optimal_plan  # noqa: E402
+from planner.fast_downward import solve
+from planner.grounding import ground
+from planner.pddl import load_domain, load_problem
+from planner.search import optimal_plan
 
 IPC = (ROOT / ".." / "shared" / "ipc").resolve()
 DEFAULT = ["blocks/probBLOCKS-6-0", "elevators-opt08-strips/p01", "elevators-opt08-strips/p02",

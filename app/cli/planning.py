@@ -15,7 +15,15 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from app.cli import cli
-from app.cli.errors import EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK, EXIT_TIMEOUT, fail, print_json, reports_planner_errors
+from app.cli.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_NEGATIVE,
+    EXIT_OK,
+    EXIT_TIMEOUT,
+    fail,
+    print_json,
+    reports_planner_errors,
+)
 
 if TYPE_CHECKING:
     from planner.task import Task

@@ -42,7 +42,7 @@ def astar(task: Task, heuristic: Heuristic, budget: Budget,
     order = 0
     expanded = 0
     while heap:
-        f, h, _, state, gs = heappop(heap)
+        f, _h, _, state, gs = heappop(heap)
         if gs != g[state]:
             continue  # a cheaper path to this state was queued since
         known = hval.get(state, _UNKNOWN)

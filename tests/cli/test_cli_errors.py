@@ -7,7 +7,13 @@ import json
 import typer
 from typer.testing import CliRunner
 
-from app.cli.errors import EXIT_BAD_INPUT, fail, one_line, print_json, reports_planner_errors
+from app.cli.errors import (
+    EXIT_BAD_INPUT,
+    fail,
+    one_line,
+    print_json,
+    reports_planner_errors,
+)
 from planner.errors import PDDLParseError, PlanFormatError
 
 app = typer.Typer()

@@ -56,7 +56,7 @@ def run(*args: str):
 def run_script(*args: str) -> subprocess.CompletedProcess[str]:
     """The console script in a fresh process: real stdout/stderr separation and exit status."""
     code = "from app.cli import main; main()"
-    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=REPO,
+    return subprocess.run([sys.executable, "-c", code, *args], check=False, capture_output=True, text=True, cwd=REPO,
                           timeout=120)
 
 

@@ -42,7 +42,7 @@ def val_validate(domain: Path, problem: Path, steps: Sequence[str]) -> ValVerdic
     with tempfile.TemporaryDirectory() as tmp:
         plan = Path(tmp) / "plan"
         plan.write_text(format_plan(steps), encoding="utf-8")
-        out = subprocess.run([str(binary), str(domain), str(problem), str(plan)], capture_output=True,
+        out = subprocess.run([str(binary), str(domain), str(problem), str(plan)], check=False, capture_output=True,
                              text=True, timeout=60)
     text = out.stdout + out.stderr
     lines = [ln.strip() for ln in text.splitlines()]
@@ -70,7 +70,7 @@ def symk_all_optimal(domain: Path, problem: Path, *, max_plans: int = 100000,
                               "--translate-options", "--keep-unimportant-variables",
                               "--preprocess-options", "--keep-unimportant-variables",
                               "--search-options", "--search", search],
-                             cwd=tmp, capture_output=True, text=True, timeout=timeout)
+                             check=False, cwd=tmp, capture_output=True, text=True, timeout=timeout)
         if out.returncode != 0:
             raise AssertionError(f"SymK failed with exit code {out.returncode}:\n{out.stdout[-2000:]}\n{out.stderr}")
         plans = {tuple(read_plan(p)) for p in Path(tmp).glob("plan.*")}

@@ -6,8 +6,19 @@ from __future__ import annotations
 import pytest
 from conftest import ipc_params
 
-from planner.errors import PDDLError, PDDLParseError, PDDLUnsupportedError, PDDLValidationError
-from planner.pddl import FunctionTerm, load_domain, load_problem, parse_domain, parse_problem
+from planner.errors import (
+    PDDLError,
+    PDDLParseError,
+    PDDLUnsupportedError,
+    PDDLValidationError,
+)
+from planner.pddl import (
+    FunctionTerm,
+    load_domain,
+    load_problem,
+    parse_domain,
+    parse_problem,
+)
 
 DOMAIN = """(define (domain t)
   (:requirements :strips :typing)

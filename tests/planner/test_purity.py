@@ -21,7 +21,7 @@ def test_importing_every_planner_module_imports_no_web_or_database_package() -> 
         f"for m in {modules!r}: importlib.import_module(m)\n"
         f"print(json.dumps(sorted({{n.split('.')[0] for n in sys.modules}} & set({list(FORBIDDEN)!r}))))\n"
     )
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=REPO, timeout=120)
+    out = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True, text=True, cwd=REPO, timeout=120)
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout) == []
 
@@ -29,6 +29,6 @@ def test_importing_every_planner_module_imports_no_web_or_database_package() -> 
 def test_the_planning_cli_does_not_import_the_web_stack() -> None:
     script = ("import sys\nfrom app.cli import planning\n"
               "print(sorted(n for n in ('fastapi', 'sqlalchemy', 'starlette', 'jinja2') if n in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=REPO, timeout=120)
+    out = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True, text=True, cwd=REPO, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
