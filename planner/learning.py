@@ -10,7 +10,9 @@ depth and minimum samples to split) with `GroupKFold` over problems. For each al
   nested inside each training fold so the held-out problems never choose the parameters. The
   out-of-fold predictions of all folds are pooled before computing R^2 (per-fold R^2 on a handful
   of plans of one problem is dominated by that problem's own variance; the fold values are kept
-  in `heldout_fold_r2` for inspection). The nested search uses `INNER_FOLDS` grouped folds.
+  in `heldout_fold_r2` for inspection). The nested search uses `INNER_FOLDS` grouped folds
+  (ungrouped folds when a training fold holds a single problem, as with 2 problems: the
+  held-out problem still never takes part).
 
 The algorithm kept is the one with the best `heldout_r2` (ties: the order of `ALGORITHMS`). Every
 estimator gets `random_state=seed`, the folds are GroupKFold's deterministic split, and
