@@ -25,7 +25,7 @@ from typing import get_args
 from planner.errors import PDDLError, StudyError
 from planner.pddl.model import TOTAL_COST, Action, Domain, Literal, Parameter
 from planner.pddl.parser import parse_domain
-from planner.pddl.printer import print_action, print_domain, typed_text
+from planner.pddl.printer import print_domain, typed_text
 
 EditOp = TypingLiteral["add_precondition", "remove_precondition", "add_effect", "remove_effect",
                        "set_cost", "add_action", "remove_action"]
@@ -140,11 +140,6 @@ def parse_literal(domain: Domain, action: Action, text: str, where: str) -> Lite
 def parse_action(domain: Domain, text: str, where: str) -> Action:
     """Parse one `(:action ...)` against `domain`'s types, constants, predicates and functions."""
     return _parse_action(_vocabulary(domain), text.strip(), where)
-
-
-def action_text(action: Action) -> str:
-    """The `(:action ...)` text of an action, as an add_action edit carries it."""
-    return print_action(action)
 
 
 @dataclass(frozen=True)

@@ -141,7 +141,7 @@ def load_study(path: str | Path) -> Study:
     if not root.is_dir():
         raise StudyError(f"{root}: not a study folder (expected a directory with study.toml)")
     meta_path = root / "study.toml"
-    meta = _toml(meta_path, required=True)
+    meta = _toml_loads(_read(meta_path), meta_path)
     _no_unknown(meta, STUDY_KEYS, str(meta_path))
     name = _string(meta, "name", meta_path, required=True)
     threshold = meta.get("threshold", DEFAULT_THRESHOLD)
@@ -159,7 +159,7 @@ def load_study(path: str | Path) -> Study:
 
     q_path = root / "questionnaire.toml"
     q_text = _read(q_path) if q_path.exists() else ""
-    questions, reference = _questionnaire(tomllib_loads(q_text, q_path), q_path, human)
+    questions, reference = _questionnaire(_toml_loads(q_text, q_path), q_path, human)
 
     m_path = root / "mapping.toml"
     mapping_text = _read(m_path) if m_path.exists() else ""
@@ -226,17 +226,11 @@ def _read(path: Path) -> str:
         raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
 
 
-def tomllib_loads(text: str, path: Path) -> dict[str, Any]:
+def _toml_loads(text: str, path: Path) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"{path}: {exc}") from None
-
-
-def _toml(path: Path, required: bool) -> dict[str, Any]:
-    if not required and not path.exists():
-        return {}
-    return tomllib_loads(_read(path), path)
 
 
 def _no_unknown(table: Mapping[str, Any], allowed: set[str], where: str) -> None:

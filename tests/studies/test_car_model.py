@@ -65,7 +65,7 @@ def test_the_robot_drifts_across_lanes_while_moving_but_people_expect_it_centred
 
 def test_four_way_stop_robot_waits_three_times_even_on_its_turn(car: Study, human) -> None:  # type: ignore[no-untyped-def]
     problem = car.problem("four-way-stop-5").problem
-    robot_task, human_task = ground_pair(car.robot, human, problem)
+    robot_task, _ = ground_pair(car.robot, human, problem)
     robot = optimal_plan(robot_task)
     assert robot.plan is not None
     assert [s.split()[0] for s in robot.plan if s.startswith("wait")] == \
