@@ -131,6 +131,15 @@
     lanes.forEach(function (l) { S.text(l, { x: 6, y: cy(l) + 4, "class": "axis lane-name" }, svg); });
     S.text("driving direction \u2192", { x: W - 14, y: top - 16, "text-anchor": "end", "class": "axis" }, svg);
 
+    // where the autonomous car has to get to
+    (data.goal || []).forEach(function (atom) {
+      if (atom.indexOf("(not") === 0) return;
+      var g = A.parse(atom);
+      if (g.pred !== "at" || segments.indexOf(g.args[1]) < 0 || lanes.indexOf(g.args[2]) < 0) return;
+      var x = cx(g.args[1]), y = cy(g.args[2]);
+      S.el("rect", { x: x - segW / 2 + 4, y: y - laneH / 2 + 4, width: segW - 8, height: laneH - 8, rx: 6, "class": "goal-cell" }, svg);
+      S.text("goal", { x: x + segW / 2 - 10, y: y + laneH / 2 - 10, "text-anchor": "end", "class": "goal-text" }, svg);
+    });
     var cars = {};
     A.argsOf(state, "at").forEach(function (a) { cars[a[1] + "|" + a[2]] = a[0]; });
     function cellDecor(pred, draw) {
@@ -247,6 +256,16 @@
     stopSign(svg, CX + HALF + 22, CY - HALF - 20);
     stopSign(svg, CX - HALF - 22, CY + HALF + 20);
 
+    (layout.data.goal || []).forEach(function (atom) {
+      var g = A.parse(atom);
+      if (atom.indexOf("(not") === 0 || g.pred !== "at") return;
+      var p = position(g.args[2], g.args[1], layout.approach, layout.exits);
+      if (!p) return;
+      var vertical = p.angle === 90 || p.angle === -90;
+      S.el("rect", { x: p.x - (vertical ? 24 : 36), y: p.y - (vertical ? 36 : 24), width: vertical ? 48 : 72,
+        height: vertical ? 72 : 48, rx: 6, "class": "goal-cell" }, svg);
+      S.text("goal", { x: p.x, y: p.y + (vertical ? 52 : 40), "text-anchor": "middle", "class": "goal-text" }, svg);
+    });
     var ticks = chain(A.argsOf(state, "nexttick"));
     ticks = ticks.length ? ticks[0] : [];
     var now = A.argsOf(state, "clock").map(function (a) { return a[0]; })[0];
@@ -305,13 +324,14 @@
         layout.lanes = road.lanes;
         layout.segments = road.segments;
       }
+      layout.data = data;
       svg.__car = layout;
     },
     draw: function (svg, frame) {
       var layout = svg.__car;
       S.clear(svg);
       if (layout.crossing) drawCrossing(svg, layout, frame);
-      else drawRoad(svg, layout, frame);
+      else drawRoad(svg, layout, frame, layout.data);
       header(svg, frame);
     }
   };
