@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 from webtest_support import PLAN_KEY, Walker, csrf_of, import_into, tiny_study
 
 from app.config import Settings
+from app.main import create_app
 from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown, Study
 
 
@@ -244,3 +245,15 @@ def test_test_phase_participants_label_test_plans_without_questionnaire(settings
         assert p.phase == "test"
         assert {a.plan.phase for a in s.scalars(select(Assignment))} == {"test"}
         assert count(s, QuestionnaireAnswer) == 0
+
+
+def test_whole_flow_on_postgresql(pg_settings: Settings) -> None:
+    import_into(pg_settings, tiny_study(plans=6, k=2, n=3))
+    with TestClient(create_app(pg_settings), follow_redirects=False) as pg_client:
+        page = Walker(pg_client, pid="pg-walker").complete()
+        assert page.url.path == "/s/tiny/done" and "TINY-DONE" in page.text
+        engine = pg_client.app.state.engine
+        with Session(engine) as s:
+            assert count(s, Assignment) == 3 and count(s, QuestionnaireAnswer) == 2
+            assert {a.status for a in s.scalars(select(Assignment))} == {"completed"}
+        engine.dispose()
