@@ -99,9 +99,12 @@ class RelaxedTask:
         atoms.append(self.TRUE)
         return atoms
 
-    def hmax(self, atoms: list[int], cost: list[int]) -> tuple[list[float], list[int]]:
+    def hmax(self, atoms: list[int], cost: list[int],
+             children: list[list[int]] | None = None) -> tuple[list[float], list[int]]:
         """h^max of every atom from `atoms` under action costs `cost`, and each action's
         supporter: the precondition with the largest h^max (-1 if the action is unreached).
+        When `children` (one empty list per atom) is given, `children[p]` receives the actions
+        that `p` supports.
 
         Generalised Dijkstra: an action fires when its last precondition is popped, and that
         last one is its supporter."""
@@ -121,6 +124,8 @@ class RelaxedTask:
                 remaining[k] -= 1
                 if remaining[k] == 0:
                     supporter[k] = p
+                    if children is not None:
+                        children[p].append(k)
                     v = c + cost[k]
                     for q in add[k]:
                         if v < h[q]:
@@ -170,7 +175,8 @@ def lmcut(task: Task) -> Heuristic:
             return None
         atoms = rt.state_atoms(state)
         cost = rt.cost[:]
-        values, supporter = rt.hmax(atoms, cost)
+        children: list[list[int]] = [[] for _ in range(n_atoms)]  # actions each atom supports
+        values, supporter = rt.hmax(atoms, cost, children)
         if values[GOAL] == _INF:
             return None
         total = 0
@@ -196,9 +202,7 @@ def lmcut(task: Task) -> Heuristic:
             cut: list[int] = []
             while stack:
                 p = stack.pop()
-                for k in pre_of[p]:
-                    if supporter[k] != p:
-                        continue
+                for k in children[p]:
                     effects = add[k]
                     for q in effects:
                         if zone[q]:
@@ -223,14 +227,18 @@ def lmcut(task: Task) -> Heuristic:
                 c, p = heappop(heap)
                 if c > values[p]:
                     continue
-                for k in pre_of[p]:
-                    if supporter[k] != p:
-                        continue  # p is not the dearest precondition of k: k's value is unchanged
+                # Only the actions p supports can get cheaper: for the others p is not the
+                # dearest precondition, so their h^max does not move.
+                supported = children[p]
+                for k in supported[:]:
                     best, best_value = p, c
                     for r in pre[k]:
                         if values[r] > best_value:
                             best, best_value = r, values[r]
-                    supporter[k] = best
+                    if best != p:
+                        supporter[k] = best
+                        supported.remove(k)
+                        children[best].append(k)
                     v = best_value + cost[k]
                     for q in add[k]:
                         if v < values[q]:
