@@ -118,7 +118,8 @@ def serve(
 @study_app.command("import")
 def study_import(
     paths: Annotated[list[Path], typer.Argument(help="Study package folders, e.g. studies/car.")],
-    if_empty: Annotated[bool, typer.Option("--if-empty", help="Import only into a database with no study yet.")] = False,
+    if_empty: Annotated[bool, typer.Option(
+        "--if-empty", help="Import only into a database with no study yet.")] = False,
     json_output: JsonOption = False,
 ) -> None:
     """Import study packages into the database: all of them, or none if one is faulty.

@@ -13,7 +13,8 @@ if TYPE_CHECKING:
     from planner.pddl.model import Domain, Problem
 
 
-def plan_animation(domain: Domain, problem: Problem, steps: Sequence[str], *, source: str) -> tuple[dict[str, Any], int]:
+def plan_animation(domain: Domain, problem: Problem, steps: Sequence[str], *,
+                   source: str) -> tuple[dict[str, Any], int]:
     """The animation data and cost of `steps` in `problem`; `StudyError` if the plan is invalid."""
     from planner.errors import StudyError
     from planner.grounding import ground

@@ -129,7 +129,7 @@ def _claim_plans(session: Session, participant: Participant, rules: AssignmentRu
     chosen = _choose(by_plan, len(positions), rng)
     lease = timedelta(minutes=rules.lease_minutes)
     claimed: list[Assignment] = []
-    for plan_id, position in zip(chosen, positions):
+    for plan_id, position in zip(chosen, positions, strict=False):  # fewer if the pool ran dry
         assignment = Assignment(participant_id=participant.id, plan_id=plan_id, position=position,
                                 status="active", created_at=now)
         session.add(assignment)
@@ -171,7 +171,7 @@ def start_labelling(session: Session, participant: Participant, now: datetime) -
     # The plans were chosen for balance; the order they are shown in is the participant's own.
     order = [a.position for a in claimed]
     rng.shuffle(order)
-    for assignment, position in zip(claimed, order):
+    for assignment, position in zip(claimed, order, strict=True):
         assignment.position = position
     session.flush()
     return True

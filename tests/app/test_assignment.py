@@ -226,7 +226,7 @@ def test_completed_plans_are_never_taken_back(settings: Settings) -> None:
         p = session.get(Participant, pid)
         a = p.assignments[0]
         for step in range(1, len(a.plan.steps) + 1):
-            run_write(session, lambda s: flow.record_shown(s, p, a, step, now))
+            run_write(session, lambda s, step=step: flow.record_shown(s, p, a, step, now))
         labels = {k: 1 for k in range(1, len(a.plan.steps) + 1)}
         run_write(session, lambda s: flow.submit_plan(s, p, a, labels, now))
         done_plan = a.plan_id
