@@ -47,7 +47,7 @@ def all_optimal_plans(task: Task, *, limit: int = 1000, time_limit: float | None
     if make is None:
         raise PlannerError(f"unknown heuristic '{heuristic}'; choose from {', '.join(HEURISTICS)}")
     budget = Budget(time_limit, None, time.perf_counter())
-    h = make(task)
+    h = _memoized(make(task))
     gen = SuccessorGenerator(task)
     first = astar(task, h, budget, gen)
     if first.status != "solved":
@@ -62,6 +62,20 @@ def all_optimal_plans(task: Task, *, limit: int = 1000, time_limit: float | None
     to_go = cost_to_go(edges, goals)
     plans, complete, timed_out = _enumerate(task, edges, to_go, c_star, limit, budget)
     return OptimalPlanSet(c_star, plans, complete, "timeout" if timed_out else "solved", budget.elapsed())
+
+
+def _memoized(h: Heuristic) -> Heuristic:
+    """One heuristic value per state across phases 1 and 2: the region's Dijkstra revisits most
+    of the states A* evaluated, and LM-cut is the dominant cost of both."""
+    cache: dict[int, int | None] = {}
+
+    def memo(state: int) -> int | None:
+        if state in cache:
+            return cache[state]
+        value = cache[state] = h(state)
+        return value
+
+    return memo
 
 
 def optimal_region(task: Task, h: Heuristic, gen: SuccessorGenerator, c_star: int,
