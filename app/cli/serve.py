@@ -200,3 +200,42 @@ def study_phase(
         print_json({"slug": slug, "phase": phase})
     else:
         typer.echo(f"{slug}: new participants now label the {phase} plans")
+
+
+@study_app.command("export")
+def study_export(
+    slug: Annotated[str, typer.Argument(help="The study, as in its link /s/SLUG.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="LABELS.csv to write.")],
+    answers: Annotated[Path | None, typer.Option("--answers", help="Also write questionnaire answers here.")] = None,
+    include_unsubmitted: Annotated[bool, typer.Option(
+        "--include-unsubmitted", help="Also export labels of plans not submitted (abandoned, lapsed).")] = False,
+    json_output: JsonOption = False,
+) -> None:
+    """Write participants' labels as LABELS.csv (the input of `explicable features`)."""
+    from sqlalchemy import select
+
+    from app.db import make_engine, make_session_factory
+    from app.models import Study
+    from app.services.export import export_study
+
+    settings = _settings()
+    engine = make_engine(settings)
+    try:
+        with make_session_factory(engine)() as session:
+            study = session.scalar(select(Study).where(Study.slug == slug))
+            if study is None:
+                fail(f"{slug}: no such study in {_redact(settings.database_url)}")
+            result = export_study(session, study, include_unsubmitted=include_unsubmitted)
+    finally:
+        engine.dispose()
+    output.write_text(result.labels_csv, encoding="utf-8")
+    if answers is not None:
+        answers.write_text(result.answers_csv, encoding="utf-8")
+    summary = {"slug": slug, "labels": str(output), "label_rows": result.label_rows,
+               "answers": str(answers) if answers else None, "answer_rows": result.answer_rows,
+               "participants": result.participants}
+    if json_output:
+        print_json(summary)
+    else:
+        typer.echo(f"{slug}: {result.label_rows} labels from {result.participants} participants -> {output}"
+                   + (f"; {result.answer_rows} answers -> {answers}" if answers else ""))

@@ -126,3 +126,14 @@ def test_study_phase_switches_new_participants_to_test_plans(env: dict[str, str]
     engine.dispose()
     assert run(env, "study", "phase", "car", "later")[0] == 2
     assert run(env, "study", "phase", "nope", "test")[0] == 2
+
+
+def test_study_export_writes_labels_and_answers(env: dict[str, str], tmp_path: Path) -> None:
+    run(env, "db", "upgrade")
+    run(env, "study", "import", CAR)
+    out, answers = tmp_path / "LABELS.csv", tmp_path / "ANSWERS.csv"
+    code, stdout, _ = run(env, "study", "export", "car", "-o", str(out), "--answers", str(answers), "--json")
+    assert code == 0 and json.loads(stdout)["label_rows"] == 0
+    assert out.read_text().startswith("problem,plan_id,participant,step,action,label,")
+    assert answers.read_text().startswith("participant,question,answer")
+    assert run(env, "study", "export", "nope", "-o", str(out))[0] == 2
