@@ -34,7 +34,8 @@ class FormForged(Forbidden):
     title = "Form not accepted"
 
     def default_message(self) -> str:
-        return "This form did not come from your session here. Reload the page and try again."
+        return ("This form did not come from your session here. Reload the page and try again "
+                "(this site needs cookies to keep your place).")
 
 
 class FormExpired(Forbidden):
