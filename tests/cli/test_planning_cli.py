@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import REPO, ipc_instance
+from ipc_benchmarks import REPO, ipc_instance
 from typer.testing import CliRunner
 
 from app.cli import cli

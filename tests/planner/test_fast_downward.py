@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import ipc_instance
+from ipc_benchmarks import ipc_instance
 from search_tasks import write_tiny
 
 from planner.errors import PDDLValidationError, PlannerError

@@ -4,7 +4,7 @@ shared atom numbering of `ground_pair`."""
 from __future__ import annotations
 
 import pytest
-from conftest import ipc_params
+from ipc_benchmarks import ipc_params
 
 from planner.errors import PDDLValidationError
 from planner.grounding import ground, ground_pair

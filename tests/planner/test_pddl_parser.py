@@ -4,7 +4,7 @@ file:line:col of what it refuses."""
 from __future__ import annotations
 
 import pytest
-from conftest import ipc_params
+from ipc_benchmarks import ipc_params
 
 from planner.errors import (
     PDDLError,

@@ -4,7 +4,7 @@ generator, and the admissibility of its heuristics against exact costs-to-go."""
 from __future__ import annotations
 
 import pytest
-from conftest import ipc_instance
+from ipc_benchmarks import ipc_instance
 from search_tasks import TINY, exact_cost_to_go, reachable_states, tiny_task
 
 from planner.errors import PlannerError

@@ -4,7 +4,7 @@ top-quality planners (SymK, K*), in lexicographic order, with an honest `complet
 from __future__ import annotations
 
 import pytest
-from conftest import ipc_instance
+from ipc_benchmarks import ipc_instance
 from planning_oracles import kstar_all_optimal, symk_all_optimal
 from search_tasks import CORRIDOR_PLANS, loopless_plans, tiny_task, write_tiny
 

@@ -5,7 +5,7 @@ validator and with VAL."""
 from __future__ import annotations
 
 import pytest
-from conftest import ipc_params
+from ipc_benchmarks import ipc_params
 from planning_oracles import val_validate
 
 from planner.fast_downward import solve

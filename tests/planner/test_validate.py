@@ -6,7 +6,7 @@ from __future__ import annotations
 import functools
 
 import pytest
-from conftest import IpcInstance, ipc_params
+from ipc_benchmarks import IpcInstance, ipc_params
 from planning_oracles import up_validate, val_validate
 
 from planner.fast_downward import solve
