@@ -12,7 +12,7 @@ from planner.search import all_optimal_plans, optimal_plan
 from planner.search.heuristics import hmax, lmcut
 from planner.task import GroundAction, Task
 
-N_ATOMS = 5
+N_ATOMS = 4  # 16 states: the exhaustive oracles stay fast even with many zero-cost actions
 
 
 def _atoms(draw: st.DrawFn, low: int, high: int) -> int:
@@ -39,6 +39,7 @@ def tasks(draw: st.DrawFn) -> Task:
                 tuple(actions), fluents, Domain("random"), Problem("random", "random"))
 
 
+LIMIT = 2000
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -73,13 +74,14 @@ def test_lmcut_is_admissible_and_dominates_hmax(task: Task) -> None:
 @SETTINGS
 @given(tasks(), st.integers(0, 5))
 def test_all_optimal_plans_are_exactly_the_cheapest_loopless_plans(task: Task, limit: int) -> None:
-    found = all_optimal_plans(task, limit=1000)
+    found = all_optimal_plans(task, limit=LIMIT)
     exact = exact_cost_to_go(task, reachable_states(task)).get(task.init)
     if exact is None:
         assert (found.cost, found.plans, found.complete) == (None, (), True)
         return
     expected = sorted(set(loopless_plans(task, exact)))
-    assert found.cost == exact and found.complete
-    assert list(found.plans) == expected
+    assert found.cost == exact
+    # Zero-cost actions can make thousands of optimal loopless plans even on 16 states.
+    assert list(found.plans) == expected[:LIMIT] and found.complete == (len(expected) <= LIMIT)
     cut = all_optimal_plans(task, limit=limit)
     assert cut.plans == tuple(expected[:limit]) and cut.complete == (len(expected) <= limit)
