@@ -1,6 +1,6 @@
 """Reconciliation search speed: the compiled, incremental search against the naive one, and SymK.
 
-    .venv/bin/python bench/search.py [--repeats 3] [--naive-nodes 3000] [--skip-symk]
+    .venv/bin/python bench/search.py [--repeats 3] [--naive-nodes 2000] [--skip-symk]
 
 For each problem it prints, as medians over `--repeats` runs in this one process:
 - the search (planner.reconcile): nodes expanded per second, heuristic evaluations per second,
@@ -14,9 +14,10 @@ For each problem it prints, as medians over `--repeats` runs in this one process
 - SymK's cost-bounded loopless enumeration (`symk_bd(simple=true, ...)`) listing the same plans,
   wall-clock time of the driver, and whether its plan count equals ours.
 
-Problems: a synthetic grid (robot hops and a beacon M_H does not expect, an island M_H cannot
-reach) with more than 10^5 loopless prefixes within the bound; and the car study's test problems
-when `studies/car` ships them (planner.study.load_study).
+Problems: two of the car study's test problems (`car_problems`), and a synthetic grid (robot hops
+and a beacon M_H does not expect, an island M_H cannot reach) with more than 10^5 loopless
+prefixes within the bound. The model is a 100-tree random forest for all of them (the most
+expensive kind to call; the learning stage may pick a cheaper one, e.g. Ridge for the car).
 """
 
 from __future__ import annotations
@@ -65,35 +66,32 @@ def synthetic_problems() -> list[BenchProblem]:
     return [BenchProblem("grid 4x3 + beacon, C=10", ROBOT, HUMAN, grid_problem(4, 3, beacon_goal=True), 10)]
 
 
+CAR_PROBLEMS = ("move-over-5", "park-left-3")
+
+
 def car_problems() -> list[BenchProblem]:
-    """The car study's problems, if the study package is there (it is authored separately)."""
-    try:
-        from planner.study import load_study  # type: ignore[attr-defined]
-    except ImportError:
-        return []
-    folder = ROOT / "studies" / "car"
-    try:
-        study = load_study(folder)
-    except Exception as exc:  # noqa: BLE001 - a bench reports and goes on
-        print(f"(car study not loadable yet: {exc})")
-        return []
+    """Two car test problems with the largest search spaces, against the M_H of the published
+    questionnaire answers; the bound admits the cheapest expected plan M_R can run, and at least
+    the optimal cost + 3 (as the must-show test sets it)."""
+    from planner.pddl.printer import print_domain
+    from planner.search import all_optimal_plans, optimal_plan
+    from planner.study import load_study, mapping_for, reference_human
+    from planner.validate import validate
+
+    study = load_study(ROOT / "studies" / "car")
+    human, _ = reference_human(study)
+    mapping = mapping_for(study.mapping, human)
     out = []
-    robot_text = (folder / "robot.pddl").read_text()
-    human_text = (folder / "human.pddl").read_text()
-    for p in list(getattr(study, "problems", ()))[:2]:
-        text = Path(p.path).read_text() if hasattr(p, "path") else p.text
-        out.append(BenchProblem(f"car {p.name}", robot_text, human_text, text, _car_bound(robot_text, text),
-                                getattr(study, "mapping", IDENTITY)))
+    for name in CAR_PROBLEMS:
+        problem = study.problem(name)
+        robot_task, human_task = ground_pair(study.robot, human, problem.problem)
+        optimal = optimal_plan(robot_task).cost or 0
+        runnable = [validate(robot_task, e).cost for e in all_optimal_plans(human_task).plans
+                    if validate(robot_task, e).valid]
+        bound = max([optimal + 3] + ([min(runnable)] if runnable else []))
+        out.append(BenchProblem(f"car {name}, C={bound}", study.robot_text, print_domain(human), problem.text,
+                                bound, mapping))
     return out
-
-
-def _car_bound(robot_text: str, problem_text: str) -> int:
-    """Optimal M_R cost + 2: a bound a researcher would try first."""
-    from planner.search import optimal_plan
-
-    robot, _ = _tasks(robot_text, robot_text, problem_text)
-    found = optimal_plan(robot)
-    return (found.cost or 0) + 2
 
 
 def _tasks(robot_text: str, human_text: str, problem_text: str) -> tuple[Task, Task]:
@@ -275,7 +273,7 @@ def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> N
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--naive-nodes", type=int, default=3000)
+    ap.add_argument("--naive-nodes", type=int, default=2000)
     ap.add_argument("--skip-symk", action="store_true")
     args = ap.parse_args()
     for p in car_problems() + synthetic_problems():

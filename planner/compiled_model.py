@@ -9,13 +9,13 @@ with a handful of numpy operations.
 Exactness, and why it holds (the test compares against scikit-learn on random feature vectors):
 - Trees: scikit-learn casts the input to float32 and sends a sample left iff
   `float32(x[f]) <= threshold` (threshold kept in float64; NaN follows `missing_go_to_left`).
-  All trees of a model are laid out in one node array whose leaves point to themselves, so one
-  vectorised descent of `max_depth` steps moves every (sample, tree) pair at once, with the same
-  float32 cast and the same comparison: leaf indices, hence leaf values, are identical.
+  All trees of a model are laid out in one node array whose leaves point to themselves; a
+  compiled (numba) descent makes the same float32 cast and the same comparison, so leaf indices,
+  hence leaf values, are identical. Compiled, one row through a 100-tree forest costs
+  microseconds, where a vectorised numpy descent costs a fixed ~20 us per tree level and call.
 - RandomForest: scikit-learn adds the tree predictions into a zero vector in estimator order and
-  divides by the tree count; `cumsum` along the tree axis adds in the same order (it is
-  sequential, unlike `sum`, which is pairwise), so the floats are identical (for `n_jobs` 1 or
-  None; with several jobs scikit-learn's own order is not fixed).
+  divides by the tree count; the kernel adds in the same order and divides once, so the floats
+  are identical (for `n_jobs` 1 or None; with several jobs scikit-learn's own order is not fixed).
 - AdaBoost.R2: the weighted median of the estimators' predictions, computed by scikit-learn's
   own steps (`argsort`, `cumsum` of the weights, first index reaching half the total weight).
 - Ridge: `X @ coef_ + intercept_`, the very expression scikit-learn evaluates.
@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from numba import njit
 
 from planner.errors import ModelError
 
@@ -62,27 +63,20 @@ class CompiledModel:
             raise ModelError(f"expected feature rows of width {self.n_features}, got shape {X.shape}")
         if self.kind == "ridge":
             return X @ self.coef + self.intercept
+        if self.kind == "forest":
+            X = np.ascontiguousarray(X)
+            return _forest_mean(X, self.feature, self.threshold, self.left, self.right, self.missing_left,
+                                self.value, self.roots)
         leaves = self.tree_predictions(X)
         if self.kind == "tree":
             return leaves[:, 0]
-        if self.kind == "forest":
-            return np.cumsum(leaves, axis=1)[:, -1] / leaves.shape[1]
         return _weighted_median(leaves, self.weights)
 
     def tree_predictions(self, X: np.ndarray) -> np.ndarray:
         """(n, trees) matrix: each tree's prediction for each row (scikit-learn's float32 descent)."""
-        X32 = np.asarray(X, dtype=np.float64).astype(np.float32)
-        n = X32.shape[0]
-        node = np.broadcast_to(self.roots, (n, self.roots.size)).copy()
-        rows = np.arange(n)[:, None]
-        check_nan = bool(np.isnan(X32).any())
-        for _ in range(self.depth):
-            x = X32[rows, self.feature[node]]
-            go_left = x <= self.threshold[node]
-            if check_nan:
-                go_left |= np.isnan(x) & self.missing_left[node]
-            node = np.where(go_left, self.left[node], self.right[node])
-        return self.value[node]
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        return _tree_values(X, self.feature, self.threshold, self.left, self.right, self.missing_left,
+                            self.value, self.roots)
 
     def predict_one(self, x: tuple[float, ...] | list[float]) -> float:
         """One row; for callers outside the hot path (the search batches its calls)."""
@@ -182,6 +176,41 @@ def _compile_trees(kind: Kind, trees: list[Any], n_features: int,
         value=np.concatenate(values), roots=np.asarray(roots, dtype=np.intp), depth=depth,
         weights=np.zeros(0) if weights is None else weights,
     )
+
+
+@njit(cache=True)
+def _leaf(x, node, feature, threshold, left, right, missing_left):  # pragma: no cover - compiled
+    """Descend one tree from `node` as scikit-learn does: float32(x[f]) <= threshold goes left."""
+    while left[node] != node:
+        v = np.float32(x[feature[node]])
+        if np.isnan(v):
+            node = left[node] if missing_left[node] else right[node]
+        elif v <= threshold[node]:
+            node = left[node]
+        else:
+            node = right[node]
+    return node
+
+
+@njit(cache=True)
+def _tree_values(X, feature, threshold, left, right, missing_left, value, roots):  # pragma: no cover
+    out = np.empty((X.shape[0], roots.shape[0]))
+    for i in range(X.shape[0]):
+        for t in range(roots.shape[0]):
+            out[i, t] = value[_leaf(X[i], roots[t], feature, threshold, left, right, missing_left)]
+    return out
+
+
+@njit(cache=True)
+def _forest_mean(X, feature, threshold, left, right, missing_left, value, roots):  # pragma: no cover
+    """scikit-learn's forest mean: a zero, plus each tree's prediction in estimator order, / count."""
+    out = np.empty(X.shape[0])
+    for i in range(X.shape[0]):
+        total = 0.0
+        for t in range(roots.shape[0]):
+            total += value[_leaf(X[i], roots[t], feature, threshold, left, right, missing_left)]
+        out[i] = total / roots.shape[0]
+    return out
 
 
 def _weighted_median(predictions: np.ndarray, weights: np.ndarray) -> np.ndarray:

@@ -19,7 +19,6 @@ path prefix' to v that the heuristic compares a prefix with, summarised once per
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -32,6 +31,10 @@ from planner.distances import GOAL, INIT, COMPOSITE_TIE_TOLERANCE, Vocabulary, l
 from planner.mapping import ActionMapping
 from planner.search.successors import SuccessorGenerator
 from planner.task import Task, iter_bits
+
+
+#: Entries of the state-pair distance cache before it is emptied (about 100 bytes each).
+PAIR_CACHE_LIMIT = 2_000_000
 
 
 class OutOfTime(Exception):
@@ -102,10 +105,16 @@ class FeatureSpace:
         return self._words
 
     def pair_distance(self, i: int, j: int) -> float:
-        """Jaccard distance of masked states i and j, as `planner.distances.state_distance`."""
+        """Jaccard distance of masked states i and j, as `planner.distances.state_distance`.
+
+        Cached per pair; the cache is emptied when it reaches `PAIR_CACHE_LIMIT` entries, so
+        that memory stays bounded however many distinct state pairs a long search meets.
+        """
         key = (i << 32) | j
         d = self.pair_cache.get(key)
         if d is None:
+            if len(self.pair_cache) >= PAIR_CACHE_LIMIT:
+                self.pair_cache.clear()
             a, b = self.masked[i], self.masked[j]
             union = (a | b).bit_count()
             d = 0.0 if union == 0 else 1.0 - (a & b).bit_count() / union

@@ -172,7 +172,8 @@ class _Scorer:
         return v
 
 
-# A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id).
+# A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id,
+# (consumer id, add mask) of its last step). See `reconcile` for why a plain tuple.
 _Node = tuple
 
 
@@ -181,7 +182,11 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
               observe: Callable[[tuple[str, ...], tuple[float, float, float], float], None] | None = None,
               ) -> ReconcileResult:
     """Run reconciliation search; see the module docstring. `observe(prefix, features, h)` sees
-    every generated node (slow: for tests and debugging only)."""
+    every generated node (slow: for tests and debugging only).
+
+    The loop is written flat, with nodes as tuples and every table bound to a local name: it
+    runs once per node, and attribute lookups and calls are most of what Python costs there.
+    """
     if max_cost < 0:
         raise PlannerError(f"max_cost must be non-negative, got {max_cost}")
     start = time.perf_counter()
@@ -194,11 +199,9 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
 
     actions = robot.actions
     cids = space.robot_ids
-    adds = tuple(a.add for a in actions)
     gen = SuccessorGenerator(robot)
     link_bits = space.link_bits
     link_bit = space.link_bit
-    masked = space.masked
     pair_cache = space.pair_cache
     pair_distance = space.pair_distance
     score_cache = scorer.cache
