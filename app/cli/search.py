@@ -6,8 +6,8 @@ line (`"final": true`) carries the ranked candidates, the search's figures, and 
 M_R plan from Fast Downward with its own predicted score, for comparison.
 
 Budgets always apply (finite defaults): `--max-nodes`, `--time-limit` (the search; E(P_H) and
-Fast Downward get their own `--time-limit` each), `--max-solutions`; `0` for a node or solution
-budget means no limit. Exit status: 0 when at least one candidate was found (the final line
+Fast Downward get their own `--time-limit` each), `--max-solutions`; `0` for any of them means
+no limit (the web app never passes 0). Exit status: 0 when at least one candidate was found (the final line
 says whether the search was exhaustive), 1 when the exhaustive search proved that no plan has
 cost <= C, 2 bad input (including a model trained against another M_H without
 `--allow-model-mismatch`), 3 when a budget ran out before any candidate was found.
@@ -60,7 +60,8 @@ def search_command(
                                           show_default=False)],
     mapping: Annotated[Path | None, typer.Option("--mapping", help="Action mapping M_H -> M_R (TOML).")] = None,
     max_nodes: Annotated[int, typer.Option("--max-nodes", min=0, help="Expanded-node budget (0: none).")] = 1_000_000,
-    time_limit: Annotated[float, typer.Option("--time-limit", min=0.0, help="Seconds for the search.")] = 60.0,
+    time_limit: Annotated[float, typer.Option("--time-limit", min=0.0,
+                                              help="Seconds for the search (0: none).")] = 60.0,
     max_solutions: Annotated[int, typer.Option("--max-solutions", min=0,
                                                help="Stop after K candidate plans (0: none).")] = 10_000,
     expected_limit: Annotated[int, typer.Option("--expected-limit", min=1,
@@ -103,7 +104,7 @@ def search_command(
         _warn(f"E(P_H) was cut at {len(plans)} expected plan(s) (--expected-limit or --time-limit): "
               "features are against that subset")
     search_input = SearchInput(robot_task, human_task, compiled, plans, action_mapping, complete)
-    budget = Budget(max_nodes or None, time_limit, max_solutions or None)
+    budget = Budget(max_nodes or None, time_limit or None, max_solutions or None)
 
     def stream(c: Candidate) -> None:
         if json_output:

@@ -99,3 +99,28 @@ def test_bad_pddl_is_one_line_exit_2(files: dict[str, Path]) -> None:
     files["problem"].write_text("(define (problem broken")
     code, _, err = _run(files, "--max-cost", "5")
     assert code == 2 and "p.pddl:" in err and len(err.strip().splitlines()) == 1
+
+
+def test_improvements_reach_stdout_while_the_search_still_runs(files: dict[str, Path]) -> None:
+    """A real process: the first line must be readable long before the (3 s) search ends."""
+    import os
+    import subprocess
+    import time
+
+    files["problem"].write_text(grid_problem(5, 4, beacon_goal=True))  # far more plans than 3 s allow
+    args = [sys.executable, "-c", "from app.cli import main; main()", "search", "--robot", str(files["robot"]),
+            "--human", str(files["human"]), "--problem", str(files["problem"]), "--model", str(files["model"]),
+            "--max-cost", "16", "--time-limit", "3", "--max-nodes", "0", "--no-optimal", "--json"]
+    start = time.monotonic()
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    assert proc.stdout is not None
+    first = json.loads(proc.stdout.readline())
+    first_at = time.monotonic() - start
+    still_running = proc.poll() is None
+    rest, _ = proc.communicate(timeout=120)
+    total = time.monotonic() - start
+    assert still_running and "plan" in first
+    assert first_at < total - 1.0
+    final = json.loads(rest.splitlines()[-1])
+    assert final["final"] is True and final["status"] == "time_limit" and final["candidates"]
+    assert proc.returncode == 0
