@@ -98,3 +98,31 @@ def test_wrong_width_is_a_clear_error() -> None:
     compiled = compile_model(Ridge().fit(X, y))
     with pytest.raises(ModelError, match="width 3"):
         compiled.predict(np.zeros((2, 4)))
+
+
+@pytest.mark.parametrize("name", ["tree", "forest", "adaboost-deep"])
+def test_rows_in_one_cell_get_one_prediction(name: str) -> None:
+    """The search caches a score per cell (`cell_boundaries`): exact only if every row of a cell
+    takes the same branches, including rows a float32 rounding puts on either side of a threshold."""
+    from bisect import bisect_left
+
+    X, y = _training_set(seed=4)
+    est = ESTIMATORS[name]().fit(X, y)
+    compiled = compile_model(est)
+    bounds = compiled.cell_boundaries()
+    assert bounds is not None and all(len(b) > 0 for b in bounds)
+    probe = _probe(X, compiled.threshold, seed=11)
+    extra = np.array([[b, b, b] for f in bounds for b in f] + [[np.nextafter(b, 2), b, np.nextafter(b, -2)]
+                                                            for f in bounds for b in f])
+    probe = np.concatenate([probe, extra])
+    predictions = est.predict(probe)
+    by_cell: dict[tuple[int, ...], float] = {}
+    for row, p in zip(probe.tolist(), predictions.tolist()):
+        key = tuple(bisect_left(bounds[f], row[f]) for f in range(3))
+        assert by_cell.setdefault(key, p) == p
+    assert len(by_cell) > 10
+
+
+def test_ridge_has_no_cells() -> None:
+    X, y = _training_set()
+    assert compile_model(Ridge().fit(X, y)).cell_boundaries() is None
