@@ -55,6 +55,9 @@ class CompiledModel:
     roots: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     depth: int = 0
     weights: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: (nodes, 4) int32 rows (left, right, feature, missing goes left): what a descent reads per
+    #: node, packed together so that one cache line serves a step.
+    packed: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int32))
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Predictions for the rows of `X` (shape (n, n_features)), equal to scikit-learn's."""
@@ -65,8 +68,7 @@ class CompiledModel:
             return X @ self.coef + self.intercept
         if self.kind == "forest":
             X = np.ascontiguousarray(X)
-            return _forest_mean(X, self.feature, self.threshold, self.left, self.right, self.missing_left,
-                                self.value, self.roots)
+            return _forest_mean(X, self.packed, self.threshold, self.value, self.roots)
         leaves = self.tree_predictions(X)
         if self.kind == "tree":
             return leaves[:, 0]
@@ -75,8 +77,7 @@ class CompiledModel:
     def tree_predictions(self, X: np.ndarray) -> np.ndarray:
         """(n, trees) matrix: each tree's prediction for each row (scikit-learn's float32 descent)."""
         X = np.ascontiguousarray(X, dtype=np.float64)
-        return _tree_values(X, self.feature, self.threshold, self.left, self.right, self.missing_left,
-                            self.value, self.roots)
+        return _tree_values(X, self.packed, self.threshold, self.value, self.roots)
 
     def predict_one(self, x: tuple[float, ...] | list[float]) -> float:
         """One row; for callers outside the hot path (the search batches its calls)."""
@@ -169,46 +170,52 @@ def _compile_trees(kind: Kind, trees: list[Any], n_features: int,
         roots.append(offset)
         offset += count
         depth = max(depth, int(t.max_depth))
+    left, right = np.concatenate(lefts), np.concatenate(rights)
+    feature, missing_left = np.concatenate(features), np.concatenate(missing)
+    if left.size >= 2**31:
+        raise ModelError("the model has too many tree nodes to compile (2^31)")
+    packed = np.stack([left, right, feature, missing_left.astype(np.intp)], axis=1).astype(np.int32)
     return CompiledModel(
         kind, n_features,
-        feature=np.concatenate(features), threshold=np.concatenate(thresholds),
-        left=np.concatenate(lefts), right=np.concatenate(rights), missing_left=np.concatenate(missing),
+        feature=feature, threshold=np.concatenate(thresholds),
+        left=left, right=right, missing_left=missing_left, packed=np.ascontiguousarray(packed),
         value=np.concatenate(values), roots=np.asarray(roots, dtype=np.intp), depth=depth,
         weights=np.zeros(0) if weights is None else weights,
     )
 
 
 @njit(cache=True)
-def _leaf(x, node, feature, threshold, left, right, missing_left):  # pragma: no cover - compiled
-    """Descend one tree from `node` as scikit-learn does: float32(x[f]) <= threshold goes left."""
-    while left[node] != node:
-        v = np.float32(x[feature[node]])
+def _leaf(x, node, packed, threshold):  # pragma: no cover - compiled
+    """Descend one tree from `node` as scikit-learn does: float32(x[f]) <= threshold goes left
+    (NaN: where the split sends missing values)."""
+    while packed[node, 0] != node:
+        v = np.float32(x[packed[node, 2]])
         if np.isnan(v):
-            node = left[node] if missing_left[node] else right[node]
+            node = packed[node, 0] if packed[node, 3] else packed[node, 1]
         elif v <= threshold[node]:
-            node = left[node]
+            node = packed[node, 0]
         else:
-            node = right[node]
+            node = packed[node, 1]
     return node
 
 
 @njit(cache=True)
-def _tree_values(X, feature, threshold, left, right, missing_left, value, roots):  # pragma: no cover
+def _tree_values(X, packed, threshold, value, roots):  # pragma: no cover - compiled
     out = np.empty((X.shape[0], roots.shape[0]))
     for i in range(X.shape[0]):
         for t in range(roots.shape[0]):
-            out[i, t] = value[_leaf(X[i], roots[t], feature, threshold, left, right, missing_left)]
+            out[i, t] = value[_leaf(X[i], roots[t], packed, threshold)]
     return out
 
 
 @njit(cache=True)
-def _forest_mean(X, feature, threshold, left, right, missing_left, value, roots):  # pragma: no cover
+def _forest_mean(X, packed, threshold, value, roots):  # pragma: no cover - compiled
     """scikit-learn's forest mean: a zero, plus each tree's prediction in estimator order, / count."""
     out = np.empty(X.shape[0])
     for i in range(X.shape[0]):
         total = 0.0
         for t in range(roots.shape[0]):
-            total += value[_leaf(X[i], roots[t], feature, threshold, left, right, missing_left)]
+            total += value[_leaf(X[i], roots[t], packed, threshold)]
         out[i] = total / roots.shape[0]
     return out
 
