@@ -110,7 +110,7 @@ def test_improvements_reach_stdout_while_the_search_still_runs(files: dict[str, 
     files["problem"].write_text(grid_problem(5, 4, beacon_goal=True))  # far more plans than 3 s allow
     args = [sys.executable, "-c", "from app.cli import main; main()", "search", "--robot", str(files["robot"]),
             "--human", str(files["human"]), "--problem", str(files["problem"]), "--model", str(files["model"]),
-            "--max-cost", "16", "--time-limit", "3", "--max-nodes", "0", "--no-optimal", "--json"]
+            "--max-cost", "16", "--time-limit", "3", "--max-nodes", "0", "--max-solutions", "0", "--no-optimal", "--json"]
     start = time.monotonic()
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     assert proc.stdout is not None
