@@ -1,8 +1,8 @@
 """Reconciliation search (Algorithm 1 of the paper, as shared/paper/READING.md reads it).
 
 A node is a loopless M_R plan prefix (it never revisits one of its own states), linked to its
-parent: prefixes share structure, a node holds one step and O(1) summaries, never a copy of the
-prefix. A successor v of node n is generated when g(n) + cost(n, v) <= max_cost. The open list
+parent: prefixes share structure, a node holds its last step, its cost, and two int bitsets (the
+prefix's action set and causal-link set), never a copy of the prefix. A successor v of node n is generated when g(n) + cost(n, v) <= max_cost. The open list
 pops the node with the HIGHEST h; ties go to the node generated first.
 
     h(v) = Exp(dA, dC, dS) of the prefix against prefix', a cost-optimal M_H path from I to the
@@ -23,10 +23,11 @@ one, as soon as it is found. Budgets (expanded nodes, seconds, solutions) stop t
 with what it found; they have finite defaults, so nothing runs unbounded unless a caller asks
 for it explicitly (`Budget.unlimited()`).
 
-Speed: the learned model is compiled (`planner.compiled_model`) and scores are cached per feature
-cell (trees) or per feature vector (Ridge), the misses of one expansion evaluated in one batch;
-features grow incrementally (`planner.incremental`); successors, their fluent-masked states and
-their M_H paths are cached per robot state.
+Speed: the learned model is compiled (`planner.compiled_model`, numba kernels) and scores are
+cached per feature cell (trees) or per feature vector (Ridge), the misses of one expansion
+evaluated in one batch; features grow incrementally (`planner.incremental`); successors, their
+fluent-masked states and their M_H paths are cached per robot state; candidates are scored
+against E(P_H) by a compiled kernel. `bench/search.py` measures it.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_k
 from planner.errors import PlannerError
 from planner.incremental import ExpectedSet, FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest
 from planner.mapping import IDENTITY, ActionMapping
+from planner.pddl.model import Domain, Problem
 from planner.search.successors import SuccessorGenerator
 from planner.task import Task, iter_bits
 
@@ -130,6 +132,19 @@ class SearchInput:
             raise PlannerError(f"the model takes {self.model.n_features} features; explicability "
                                "models take (action, causal_link, state_sequence)")
         self.space = FeatureSpace(self.robot, self.human, self.mapping)
+
+
+def prepare(robot: Domain, human: Domain, problem: Problem, estimator: object,
+            mapping: ActionMapping = IDENTITY, *, expected_limit: int = 1000,
+            time_limit: float | None = None) -> SearchInput:
+    """Ground both models on one atom numbering, enumerate E(P_H) (at most `expected_limit` plans,
+    `complete` False when cut) and compile the fitted `estimator`: what `reconcile` takes."""
+    from planner.compiled_model import compile_model
+    from planner.grounding import ground_pair
+
+    robot_task, human_task = ground_pair(robot, human, problem)
+    plans, complete = expected_plans(human_task, limit=expected_limit, time_limit=time_limit)
+    return SearchInput(robot_task, human_task, compile_model(estimator), plans, mapping, complete)
 
 
 def expected_plans(human: Task, *, limit: int = 1000, time_limit: float | None = None
@@ -425,4 +440,4 @@ def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace, expec
 
 
 __all__ = ["Budget", "Candidate", "PlanScore", "ReconcileResult", "SearchInput", "UNREACHABLE_FEATURES",
-           "expected_plans", "reconcile", "score_plan"]
+           "expected_plans", "prepare", "reconcile", "score_plan"]

@@ -72,12 +72,10 @@ def search_command(
     json_output: Annotated[bool, typer.Option("--json", help="JSON lines on stdout.")] = False,
 ) -> None:
     """Reconciliation search: every loopless M_R plan of cost <= C, most explicable first."""
-    from planner.compiled_model import compile_model
-    from planner.grounding import ground_pair
     from planner.learning import FEATURE_COLUMNS, check_human_model, load_model
     from planner.mapping import IDENTITY, load_mapping
     from planner.pddl import load_domain, load_problem
-    from planner.reconcile import Budget, SearchInput, expected_plans, reconcile, score_plan
+    from planner.reconcile import Budget, prepare, reconcile, score_plan
 
     robot_domain = load_domain(robot)
     human_domain = load_domain(human)
@@ -96,14 +94,11 @@ def search_command(
     if tuple(loaded.metadata.feature_columns) != FEATURE_COLUMNS:
         fail(f"{model}: trained on columns {list(loaded.metadata.feature_columns)}, search computes "
              f"{list(FEATURE_COLUMNS)}")
-    compiled = compile_model(loaded.estimator)
-    robot_task, human_task = ground_pair(robot_domain, human_domain, task_problem)
-
-    plans, complete = expected_plans(human_task, limit=expected_limit, time_limit=time_limit or None)
-    if not complete:
-        _warn(f"E(P_H) was cut at {len(plans)} expected plan(s) (--expected-limit or --time-limit): "
-              "features are against that subset")
-    search_input = SearchInput(robot_task, human_task, compiled, plans, action_mapping, complete)
+    search_input = prepare(robot_domain, human_domain, task_problem, loaded.estimator, action_mapping,
+                           expected_limit=expected_limit, time_limit=time_limit or None)
+    if not search_input.expected_complete:
+        _warn(f"E(P_H) was cut at {len(search_input.expected_plans)} expected plan(s) (--expected-limit or "
+              "--time-limit): features are against that subset")
     budget = Budget(max_nodes or None, time_limit or None, max_solutions or None)
 
     def stream(c: Candidate) -> None:
