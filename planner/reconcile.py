@@ -298,7 +298,7 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
                     status = "solution_limit"
                     break
 
-            children = []
+            pending = []
             misses_k: list[tuple] = []
             misses_x: list[tuple[float, float, float]] = []
             length = depth + 1
@@ -364,19 +364,25 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
                         total += d
                     x = (da, dc, total / n_long)
                     k = cell_key(x)
-                if k not in score_cache:
+                child_node = (node, a, child, cg, length, ab, lb, cmid, info)
+                generated += 1
+                h = score_cache.get(k)
+                if h is None:  # scored after the loop, in one batch; its place in the tie order is now
                     misses_k.append(k)
                     misses_x.append(x)
-                children.append((k, (node, a, child, cg, length, ab, lb, cmid, info), x))
+                    pending.append((k, counter, child_node, x))
+                else:
+                    if observe is not None:
+                        observe(_steps_of(robot, child_node), x, h)
+                    heappush(open_list, (-h, counter, child_node))
+                counter += 1
             if misses_k:
                 scorer.fill(misses_k, misses_x)
-            for k, child_node, x in children:
-                h = score_cache[k]
-                if observe is not None:
-                    observe(_steps_of(robot, child_node), x, h)
-                heappush(open_list, (-h, counter, child_node))
-                counter += 1
-            generated += len(children)
+                for k, order, child_node, x in pending:
+                    h = score_cache[k]
+                    if observe is not None:
+                        observe(_steps_of(robot, child_node), x, h)
+                    heappush(open_list, (-h, order, child_node))
     except OutOfTime:
         status = "time_limit"
 
