@@ -255,8 +255,9 @@ def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> N
     cut_eps = _median(cut, lambda x: x.evaluations / x.seconds)
     print(f"first {n} nodes: search {cut_nps:,.0f} nodes/s, {cut_eps:,.0f} evals/s | naive {naive_nps:,.0f} "
           f"nodes/s, {naive_eps:,.0f} evals/s (peak {naive_peak / 2**20:.1f} MiB over 300 nodes)")
-    print(f"  ratio search/naive: {cut_nps / naive_nps:,.1f}x on the same nodes; "
-          f"{nps / naive_nps:,.1f}x full-space rate vs naive rate")
+    print(f"  ratio search/naive: {cut_nps / naive_nps:,.1f}x nodes/s and {cut_eps / naive_eps:,.1f}x evals/s "
+          f"on the same nodes; {nps / naive_nps:,.1f}x full-space rate vs naive rate "
+          f"(goal: >= 50x and >= 100,000 nodes/s)")
 
     if not skip_symk:
         s = symk_seconds(p)
