@@ -32,10 +32,13 @@ against E(P_H) by a compiled kernel. `bench/search.py` measures it.
 
 from __future__ import annotations
 
+import gc
 import math
+import threading
 import time
 from bisect import bisect_left
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from heapq import heappop, heappush
 from typing import Literal
@@ -187,8 +190,40 @@ class _Scorer:
         return v
 
 
+_GC_LOCK = threading.Lock()
+_GC_USERS = 0
+_GC_SAVED: tuple[int, int, int] | None = None
+#: Allocations between young-generation collections while a search runs (CPython's default: 700).
+SEARCH_GC_THRESHOLD = 100_000
+
+
+@contextmanager
+def _fewer_collections() -> Iterator[None]:
+    """Run the young-generation collector less often while searches run.
+
+    A search allocates a few tuples per node and creates no reference cycles (nodes point to
+    their parents only), yet every 700 allocations CPython's cyclic collector scans the young
+    objects: 6-16% of the search's time in `bench/search.py`. The collector stays on (garbage
+    made meanwhile by other threads is still collected); the thresholds are restored when the
+    last concurrent search ends.
+    """
+    global _GC_USERS, _GC_SAVED
+    with _GC_LOCK:
+        if _GC_USERS == 0:
+            _GC_SAVED = gc.get_threshold()
+            gc.set_threshold(max(SEARCH_GC_THRESHOLD, _GC_SAVED[0]), *_GC_SAVED[1:])
+        _GC_USERS += 1
+    try:
+        yield
+    finally:
+        with _GC_LOCK:
+            _GC_USERS -= 1
+            if _GC_USERS == 0 and _GC_SAVED is not None:
+                gc.set_threshold(*_GC_SAVED)
+
+
 # A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id,
-# (consumer id, add mask) of its last step). See `reconcile` for why a plain tuple.
+# (consumer id, add mask) of its last step). See `_search` for why a plain tuple.
 _Node = tuple
 
 
@@ -197,13 +232,19 @@ def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
               observe: Callable[[tuple[str, ...], tuple[float, float, float], float], None] | None = None,
               ) -> ReconcileResult:
     """Run reconciliation search; see the module docstring. `observe(prefix, features, h)` sees
-    every generated node (slow: for tests and debugging only).
-
-    The loop is written flat, with nodes as tuples and every table bound to a local name: it
-    runs once per node, and attribute lookups and calls are most of what Python costs there.
-    """
+    every generated node (slow: for tests and debugging only)."""
     if max_cost < 0:
         raise PlannerError(f"max_cost must be non-negative, got {max_cost}")
+    with _fewer_collections():
+        return _search(problem, max_cost, budget, on_improvement, observe)
+
+
+def _search(problem: SearchInput, max_cost: int, budget: Budget,
+            on_improvement: Callable[[Candidate], None] | None,
+            observe: Callable[[tuple[str, ...], tuple[float, float, float], float], None] | None,
+            ) -> ReconcileResult:
+    """The search loop. It is written flat, with nodes as tuples and every table bound to a local
+    name: it runs once per node, and attribute lookups and calls are most of what Python costs."""
     start = time.perf_counter()
     deadline = None if budget.time_limit is None else start + budget.time_limit
     robot, human, space = problem.robot, problem.human, problem.space

@@ -301,3 +301,22 @@ def test_most_explicable_plan_differs_from_the_optimal_one_where_that_is_not_exp
             not_expected += 1
             assert best.plan != tuple(fd.plan), (problem.name, best.score, optimal.score)
     assert not_expected >= 1
+
+
+def test_the_collector_thresholds_are_restored_after_a_search() -> None:
+    import gc
+
+    before = gc.get_threshold()
+    robot, human = grid_tasks(2, 2)
+    inp = _input(robot, human, _ridge())
+    seen = []
+    reconcile(inp, max_cost=4, budget=Budget.unlimited(), observe=lambda *a: seen.append(gc.get_threshold()))
+    assert seen and seen[0][0] >= 100_000
+    assert gc.get_threshold() == before
+
+    def boom(_c: object) -> None:
+        raise RuntimeError("callback failed")
+
+    with pytest.raises(RuntimeError):
+        reconcile(inp, max_cost=4, budget=Budget.unlimited(), on_improvement=boom)
+    assert gc.get_threshold() == before
