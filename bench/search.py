@@ -110,6 +110,14 @@ def forest() -> object:
     return RandomForestRegressor(n_estimators=100, random_state=0).fit(X, y)
 
 
+def ridge_model() -> object:
+    from sklearn.linear_model import Ridge
+
+    rng = np.random.default_rng(0)
+    X = rng.random((400, 3))
+    return Ridge(alpha=1.0).fit(X, 1 - 0.5 * X[:, 0] - 0.3 * X[:, 1] - 0.4 * X[:, 2])
+
+
 # ------------------------------------------------------------------------------------ naive search
 
 def naive_search(robot: Task, human: Task, estimator: object, plans: tuple, mapping: ActionMapping,
@@ -240,6 +248,12 @@ def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> N
     print(f"search (full space): {r.status}, {r.nodes} nodes, {len(r.candidates)} plans, "
           f"{r.model_rows} model rows; median {_median(full, lambda x: x.seconds):.3f}s")
     print(f"  nodes/s {nps:,.0f}   heuristic evaluations/s {eps:,.0f}   peak memory {peak / 2**20:.1f} MiB")
+
+    ridge = compile_model(ridge_model())
+    light = [reconcile(SearchInput(robot, human, ridge, plans, p.mapping, complete), max_cost=p.max_cost,
+                       budget=Budget.unlimited()) for _ in range(repeats)]
+    print(f"  with a Ridge model instead (what `train` keeps for the car on simulated labels): "
+          f"{_median(light, lambda x: x.nodes / x.seconds):,.0f} nodes/s")
 
     n = min(naive_nodes, r.nodes)
     cut = [reconcile(fresh(), max_cost=p.max_cost, budget=Budget(n, None, None)) for _ in range(repeats)]
