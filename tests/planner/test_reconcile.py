@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sklearn.ensemble import RandomForestRegressor
 from sklearn.linear_model import Ridge
 
@@ -320,3 +322,17 @@ def test_the_collector_thresholds_are_restored_after_a_search() -> None:
     with pytest.raises(RuntimeError):
         reconcile(inp, max_cost=4, budget=Budget.unlimited(), on_improvement=boom)
     assert gc.get_threshold() == before
+
+
+@settings(max_examples=25, deadline=None)
+@given(width=st.integers(1, 3), height=st.integers(1, 3), bound=st.integers(0, 8), beacon=st.booleans(),
+       island=st.booleans())
+def test_exhaustive_search_equals_brute_force_on_random_grids(width: int, height: int, bound: int,
+                                                              beacon: bool, island: bool) -> None:
+    robot, human = grid_tasks(width, height, beacon_goal=beacon, island=island)
+    streamed: list = []
+    result = reconcile(_input(robot, human, _ridge()), max_cost=bound, budget=Budget.unlimited(),
+                       on_improvement=streamed.append)
+    assert result.status == "complete"
+    assert sorted(c.plan for c in result.candidates) == sorted(brute_force_plans(robot, bound))
+    assert all(a.score < b.score for a, b in zip(streamed, streamed[1:]))
