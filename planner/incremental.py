@@ -15,6 +15,8 @@ order), so every value here is bit-for-bit the value `planner.distances` gives; 
 
 `HumanPaths` is the lazy Dijkstra over M_H from I that gives, per state v, the cost-optimal M_H
 path prefix' to v that the heuristic compares a prefix with, summarised once per state.
+`ExpectedSet` and `closest` score a complete plan against E(P_H) in a numba kernel that runs
+the same integer and float operations, in the same order, as `planner.distances.best_expected`.
 """
 
 from __future__ import annotations
@@ -188,7 +190,7 @@ class ExpectedSet:
     matrix of masked-state ids, padded with 0 past each plan's length.
     """
 
-    def __init__(self, space: FeatureSpace, plans: Sequence[PathSummary]) -> None:
+    def __init__(self, plans: Sequence[PathSummary]) -> None:
         if not plans:
             raise ValueError("no expected plan to compare with")
         self.plans = tuple(plans)

@@ -250,8 +250,8 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
     robot, human, space = problem.robot, problem.human, problem.space
     scorer = _Scorer(problem.model)
     humans = HumanPaths(space, human, deadline)
-    expected = ExpectedSet(space, [space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
-                                            goal=True) for plan in problem.expected_plans])
+    expected = ExpectedSet([space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
+                                           goal=True) for plan in problem.expected_plans])
 
     actions = robot.actions
     cids = space.robot_ids
