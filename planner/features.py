@@ -246,12 +246,11 @@ def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human:
     `time_limit` (seconds, per problem) runs out before any expected plan is found.
     """
     from planner.search import all_optimal_plans
-    from planner.study import mapping_for
 
     human_domain = study.human if human is None else human
     # The study's mapping serves every M_H version; only entries naming a schema this M_H has
     # apply (before an answer adds `waitatstopsign`, the robot's names must stay as they are).
-    mapping = mapping_for(study.mapping, human_domain)
+    mapping = study.mapping.for_human(human_domain)
     wanted = None if plan_ids is None else set(plan_ids)
     problems = {p.name: p for p in study.problems}
     by_problem: dict[str, list[CandidatePlan]] = {}

@@ -40,16 +40,31 @@ class ActionMapping:
             out.setdefault(h, []).append(r)
         return {h: tuple(rs) for h, rs in out.items()}
 
+    def for_human(self, human: Domain) -> ActionMapping:
+        """The mapping restricted to entries whose human schema exists in `human`.
+
+        A study's mapping serves every version of M_H its questionnaire can produce: an entry such
+        as waitatstopsign <- waitatstopsign1..3 only applies once an answer has added
+        waitatstopsign; before that M_H has the robot's own schemas and robot names stay as they are.
+        """
+        return ActionMapping({r: h for r, h in self.robot_to_human.items() if human.action(h) is not None})
+
+    def unused_entries(self, human: Domain) -> list[str]:
+        """Human schemas the mapping names that `human` lacks (entries `for_human` drops)."""
+        return sorted({h for h in self.robot_to_human.values() if human.action(h) is None})
+
     def check(self, robot: Domain, human: Domain, source: str = "mapping") -> None:
-        """Every named schema must exist in its model, with the same number of parameters."""
+        """Every robot schema named must exist in M_R, with as many parameters as its M_H schema.
+
+        Entries whose human schema `human` lacks are not errors (see `for_human`); callers tell
+        the user about them with `unused_entries`.
+        """
         for r, h in self.robot_to_human.items():
             ra, ha = robot.action(r), human.action(h)
-            if ha is None:
-                raise MappingError(f"{source}: human action '{h}' is not in the human model '{human.name}'")
             if ra is None:
                 raise MappingError(f"{source}: robot action '{r}' (mapped from '{h}') is not in the robot "
                                    f"model '{robot.name}'")
-            if len(ra.parameters) != len(ha.parameters):
+            if ha is not None and len(ra.parameters) != len(ha.parameters):
                 raise MappingError(f"{source}: '{h}' takes {len(ha.parameters)} parameter(s) but robot "
                                    f"action '{r}' takes {len(ra.parameters)}")
 
@@ -91,3 +106,16 @@ def load_mapping(path: str | Path) -> ActionMapping:
     except OSError as exc:
         raise MappingError(f"{path}: cannot read mapping file ({exc.strerror})") from None
     return parse_mapping(text, str(path))
+
+
+def resolve_mapping(path: str | Path | None, robot: Domain, human: Domain) -> tuple[ActionMapping, list[str]]:
+    """Load (or default to the identity), check against both models and restrict to M_H.
+
+    Returns the mapping that applies to this M_H and the human schemas it named that M_H lacks,
+    for the caller to report (a study's mapping covers every M_H version its answers produce).
+    """
+    if path is None:
+        return IDENTITY, []
+    mapping = load_mapping(path)
+    mapping.check(robot, human, str(path))
+    return mapping.for_human(human), mapping.unused_entries(human)

@@ -38,7 +38,7 @@ from planner.validate import validate
 
 __all__ = [
     "AnswerOption", "CandidatePlan", "Edit", "EditOp", "Question", "RENDERERS", "SPLITS", "Study",
-    "StudyProblem", "StudySettings", "human_model", "load_study", "mapping_for", "reference_human",
+    "StudyProblem", "StudySettings", "human_model", "load_study", "reference_human",
 ]
 
 SPLITS = ("train", "test")
@@ -201,16 +201,6 @@ def reference_human(study: Study) -> tuple[Domain, tuple[str, ...]]:
         return study.human, ()
     result = aggregate(study.questionnaire, study.reference_tally, study.threshold)
     return apply_edits(study.human, winning_edits(study.questionnaire, result)), result.kept()
-
-
-def mapping_for(mapping: ActionMapping, human: Domain) -> ActionMapping:
-    """The mapping restricted to entries whose human schema exists in `human`.
-
-    A study's mapping serves every version of M_H its questionnaire can produce: an entry such as
-    waitatstopsign <- waitatstopsign1..3 only applies once an answer has added waitatstopsign;
-    before that the base M_H has the robot's own schemas and the robot names must stay as they are.
-    """
-    return ActionMapping({r: h for r, h in mapping.robot_to_human.items() if human.action(h) is not None})
 
 
 # ---------------------------------------------------------------------------------- reading files

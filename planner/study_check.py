@@ -20,7 +20,7 @@ from planner.grounding import ground_pair
 from planner.mapping import ActionMapping
 from planner.pddl.model import Domain
 from planner.search import all_optimal_plans, optimal_plan
-from planner.study import Study, StudyProblem, mapping_for
+from planner.study import Study, StudyProblem
 from planner.task import GroundAction, Task
 
 DEFAULT_PLAN_LIMIT = 1000
@@ -58,7 +58,7 @@ class ProblemCheck:
 def check_study(study: Study, human: Domain, *, plan_limit: int = DEFAULT_PLAN_LIMIT,
                 time_limit: float | None = 60.0) -> list[ProblemCheck]:
     """Check every problem of `study` against `human` (a version of its M_H), in study order."""
-    mapping = mapping_for(study.mapping, human)
+    mapping = study.mapping.for_human(human)
     return [check_problem(study, p, human, mapping, plan_limit=plan_limit, time_limit=time_limit)
             for p in study.problems]
 

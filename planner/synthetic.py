@@ -138,10 +138,9 @@ def simulate_labels(study: Study, *, participants: int = 4, seed: int = 0, noise
                               time_limit=time_limit, links=LinkMode.NGUYEN)
                 if criterion == "expected" else {})
     costs: dict[str, CostToGo] = {}
-    from planner.study import mapping_for
 
     human_domain = study.human if human is None else human
-    mapping = mapping_for(study.mapping, human_domain)
+    mapping = study.mapping.for_human(human_domain)
     problems = {p.name: p for p in study.problems}
     tasks: dict[str, tuple[Task, Task]] = {}
     rng = random.Random(seed)

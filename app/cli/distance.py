@@ -14,7 +14,7 @@ from typing import Annotated, Any
 import typer
 
 from app.cli import cli
-from app.cli.errors import EXIT_NEGATIVE, EXIT_TIMEOUT, fail, print_json, reports_planner_errors
+from app.cli.errors import EXIT_NEGATIVE, EXIT_TIMEOUT, fail, print_json, reports_planner_errors, warn
 
 
 @cli.command("distance")
@@ -38,7 +38,7 @@ def distance_command(
     from planner.distances import LinkMode, best_expected, trace
     from planner.errors import PlanFormatError
     from planner.grounding import ground_pair
-    from planner.mapping import IDENTITY, load_mapping
+    from planner.mapping import resolve_mapping
     from planner.pddl import load_domain, load_problem
     from planner.plans import read_plan
     from planner.search import all_optimal_plans
@@ -50,8 +50,9 @@ def distance_command(
     robot_domain = load_domain(robot)
     human_domain = load_domain(human)
     task_problem = load_problem(problem, robot_domain)
-    action_mapping = IDENTITY if mapping is None else load_mapping(mapping)
-    action_mapping.check(robot_domain, human_domain, str(mapping))
+    action_mapping, unused = resolve_mapping(mapping, robot_domain, human_domain)
+    for name in unused:
+        warn(f"{mapping}: entry '{name}' does not apply: the human model has no action '{name}'")
     steps = read_plan(plan)
     robot_task, human_task = ground_pair(robot_domain, human_domain, task_problem)
 

@@ -34,6 +34,11 @@ def one_line(text: str) -> str:
     return " ".join(text.split())
 
 
+def warn(message: str) -> None:
+    """One `warning: ...` line on stderr: the command goes on."""
+    typer.echo("warning: " + one_line(message), err=True)
+
+
 def fail(exc: PlannerError | str, code: int = EXIT_BAD_INPUT) -> NoReturn:
     """Print `exc` as one line on stderr and exit with `code` (2, bad input, by default)."""
     typer.echo(one_line(str(exc)), err=True)

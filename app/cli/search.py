@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from app.cli import cli
-from app.cli.errors import EXIT_NEGATIVE, EXIT_OK, EXIT_TIMEOUT, fail, one_line, reports_planner_errors
+from app.cli.errors import EXIT_NEGATIVE, EXIT_OK, EXIT_TIMEOUT, fail, one_line, reports_planner_errors, warn
 
 if TYPE_CHECKING:
     from planner.reconcile import Candidate, PlanScore
@@ -42,10 +42,6 @@ def _candidate(c: Candidate | PlanScore, **extra: Any) -> dict[str, Any]:
            "distances": {"action": d.action, "causal_link": d.causal_link, "state_sequence": d.state_sequence},
            "expected_index": c.expected_index}
     return out | extra
-
-
-def _warn(message: str) -> None:
-    typer.echo("warning: " + one_line(message), err=True)
 
 
 @cli.command("search")
@@ -73,31 +69,32 @@ def search_command(
 ) -> None:
     """Reconciliation search: every loopless M_R plan of cost <= C, most explicable first."""
     from planner.learning import FEATURE_COLUMNS, check_human_model, load_model
-    from planner.mapping import IDENTITY, load_mapping
+    from planner.mapping import resolve_mapping
     from planner.pddl import load_domain, load_problem
     from planner.reconcile import Budget, prepare, reconcile, score_plan
 
     robot_domain = load_domain(robot)
     human_domain = load_domain(human)
     task_problem = load_problem(problem, robot_domain)
-    action_mapping = IDENTITY if mapping is None else load_mapping(mapping)
-    action_mapping.check(robot_domain, human_domain, str(mapping))
+    action_mapping, unused = resolve_mapping(mapping, robot_domain, human_domain)
+    for name in unused:
+        warn(f"{mapping}: entry '{name}' does not apply: the human model has no action '{name}'")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         loaded = load_model(model)
         note = check_human_model(loaded.metadata, human.read_text(encoding="utf-8"), allow_model_mismatch,
                                  warn=False)
     for w in caught:
-        _warn(str(w.message))
+        warn(str(w.message))
     if note is not None:
-        _warn(note)
+        warn(note)
     if tuple(loaded.metadata.feature_columns) != FEATURE_COLUMNS:
         fail(f"{model}: trained on columns {list(loaded.metadata.feature_columns)}, search computes "
              f"{list(FEATURE_COLUMNS)}")
     search_input = prepare(robot_domain, human_domain, task_problem, loaded.estimator, action_mapping,
                            expected_limit=expected_limit, time_limit=time_limit or None)
     if not search_input.expected_complete:
-        _warn(f"E(P_H) was cut at {len(search_input.expected_plans)} expected plan(s) (--expected-limit or "
+        warn(f"E(P_H) was cut at {len(search_input.expected_plans)} expected plan(s) (--expected-limit or "
               "--time-limit): features are against that subset")
     budget = Budget(max_nodes or None, time_limit or None, max_solutions or None)
 

@@ -143,6 +143,14 @@ def test_unsolvable_human_model_is_a_negative_answer(files, tmp_path):
 def test_out_of_time_is_status_3_and_a_bad_mapping_status_2(files, tmp_path):
     code, out, err = run(files, "--time-limit", "0")
     assert code == 3 and out == "" and "out of time" in err
-    (tmp_path / "bad.toml").write_text('[actions]\nnope = "wait1"\n')
+    (tmp_path / "bad.toml").write_text('[actions]\nwait = "nosuchrobotaction"\n')
     code, _, err = run(files, "--mapping", str(tmp_path / "bad.toml"))
-    assert code == 2 and "human action 'nope'" in err
+    assert code == 2 and "robot action 'nosuchrobotaction'" in err
+
+
+def test_a_mapping_entry_for_an_action_this_human_model_lacks_is_a_warning(files, tmp_path):
+    """A study's mapping covers every M_H its questionnaire can produce; the base M_H lacks some."""
+    (tmp_path / "later.toml").write_text('[actions]\nnope = "wait1"\n')
+    code, out, err = run(files, "--mapping", str(tmp_path / "later.toml"))
+    assert code == 0 and out
+    assert "warning:" in err and "'nope' does not apply" in err

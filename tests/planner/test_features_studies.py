@@ -16,7 +16,7 @@ from planner.grounding import ground_pair
 from planner.learning import human_model_hash, train
 from planner.pddl.printer import print_domain
 from planner.search import all_optimal_plans
-from planner.study import load_study, mapping_for, reference_human
+from planner.study import load_study, reference_human
 from planner.synthetic import simulate_labels
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
@@ -48,7 +48,7 @@ def test_features_of_every_training_plan_against_the_reference_m_h(name):
         assert 0 <= r.action <= 1 and 0 <= r.causal_link <= 1 and 0 <= r.state_sequence <= 1
         assert 0 <= r.score <= 1 and r.expected_plans >= 1
     # Spot-check one plan a problem against planner.distances.features on an independent E(P_H).
-    mapping = mapping_for(study.mapping, human)
+    mapping = study.mapping.for_human(human)
     per_plan = plan_features(study, human=human)
     checked = set()
     for plan in study.plans:

@@ -278,11 +278,11 @@ def test_most_explicable_plan_differs_from_the_optimal_one_where_that_is_not_exp
     from planner.fast_downward import solve
     from planner.grounding import ground_pair
     from planner.reconcile import score_plan
-    from planner.study import load_study, mapping_for
+    from planner.study import load_study
 
     study = load_study(STUDIES / slug)
     human, estimator = _trained_on_synthetic_labels(study)
-    mapping = mapping_for(study.mapping, human)
+    mapping = study.mapping.for_human(human)
     compiled = compile_model(estimator)
     not_expected = 0
     for problem in (p for p in study.problems if p.split == "test"):

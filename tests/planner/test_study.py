@@ -9,7 +9,7 @@ import pytest
 
 from planner.errors import PDDLError, StudyError
 from planner.grounding import ground
-from planner.study import Study, human_model, load_study, mapping_for, reference_human
+from planner.study import Study, human_model, load_study, reference_human
 from planner.validate import validate
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
@@ -126,11 +126,11 @@ def test_every_problem_declares_one_split_by_its_folder(car: Study) -> None:
         assert p.text == p.path.read_text(encoding="utf-8")
 
 
-def test_mapping_for_drops_entries_the_human_model_lacks(car: Study) -> None:
-    base = mapping_for(car.mapping, car.human)
+def test_for_human_drops_entries_the_human_model_lacks(car: Study) -> None:
+    base = car.mapping.for_human(car.human)
     assert base.canonical_robot("waitatstopsign1 ego s2 l t0 t1") == "waitatstopsign1 ego s2 l t0 t1"
     assert base.canonical_robot("atstopsignleftonturn ego s2 a x1 b t1") == "atstopsignleft ego s2 a x1 b t1"
-    edited = mapping_for(car.mapping, human_model(car, {"q8": "turn-taking"}))
+    edited = car.mapping.for_human(human_model(car, {"q8": "turn-taking"}))
     assert edited.canonical_robot("waitatstopsign2 ego s2 l t1 t2") == "waitatstopsign ego s2 l t1 t2"
 
 

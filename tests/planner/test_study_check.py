@@ -8,7 +8,7 @@ import pytest
 
 from planner.grounding import ground_pair
 from planner.mapping import ActionMapping
-from planner.study import load_study, mapping_for, reference_human
+from planner.study import load_study, reference_human
 from planner.study_check import ProblemCheck, check_study, explicable_cost
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
@@ -69,7 +69,7 @@ def test_explicable_cost_chooses_the_cheapest_robot_version_of_an_expected_step(
     on-turn crossing; with three cars ahead, the robot's own cheap crossing reads the same."""
     study = load_study(STUDIES / "car")
     human, _ = reference_human(study)
-    mapping = mapping_for(study.mapping, human)
+    mapping = study.mapping.for_human(human)
     first = study.problem("four-way-stop-5").problem
     robot_task, _ = ground_pair(study.robot, human, first)
     go = ("accelerate ego south-in s0 s1", "accelerate ego south-in s1 s2", "decelerate ego s2 south-in",
