@@ -41,9 +41,20 @@ class SList:
 SExpr = Symbol | SList
 
 
+SECTION_KEYWORDS = frozenset({
+    ":requirements", ":types", ":constants", ":predicates", ":functions", ":action", ":derived",
+    ":durative-action", ":domain", ":objects", ":init", ":goal", ":metric", ":constraints",
+})
+
+
 def parse_sexprs(text: str, filename: str) -> list[SExpr]:
-    """Read every top-level expression of `text`; comments (`;` to end of line) are skipped."""
+    """Read every top-level expression of `text`; comments (`;` to end of line) are skipped.
+
+    A missing ')' is reported where it shows: at the first section (`(:action`, `(:init`, ...)
+    that opens inside another one, else at the outermost '(' left open.
+    """
     stack: list[tuple[list[SExpr], int, int]] = []
+    misplaced: tuple[str, int, int, int, int] | None = None
     top: list[SExpr] = []
     current = top
     line, col = 1, 1
@@ -77,7 +88,18 @@ def parse_sexprs(text: str, filename: str) -> list[SExpr]:
         while i < n and text[i] not in " \t\r\n\f\v();":
             i += 1
         col += i - start
-        current.append(Symbol(text[start:i].lower(), line, scol))
+        word = text[start:i].lower()
+        if (misplaced is None and not current and len(stack) >= 3 and word in SECTION_KEYWORDS):
+            _, pline, pcol = stack[-1]
+            _, oline, ocol = stack[-2]
+            misplaced = (word, pline, pcol, oline, ocol)
+        current.append(Symbol(word, line, scol))
+    if stack and misplaced is not None:
+        word, pline, pcol, oline, ocol = misplaced
+        raise PDDLParseError(
+            f"missing ')': section '{word}' starts inside the list opened at line {oline}, "
+            f"column {ocol}, which is not closed before it", filename, pline, pcol,
+        )
     if stack:
         _, oline, ocol = stack[-1]
         raise PDDLParseError(

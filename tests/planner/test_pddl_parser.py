@@ -182,3 +182,21 @@ def test_a_missing_file_is_a_pddl_error_naming_it(tmp_path) -> None:
     with pytest.raises(PDDLError, match="no such file") as err:
         load_domain(tmp_path / "absent.pddl")
     assert err.value.file.endswith("absent.pddl")
+
+
+def test_a_missing_parenthesis_is_reported_where_the_next_section_opens_inside_the_unclosed_one() -> None:
+    """Regression: a ')' missing in the middle of a file was reported at 1:1 (the 'define')."""
+    text = DOMAIN.replace("(clear ?x - block))", "(clear ?x - block)", 1)
+    with pytest.raises(PDDLParseError) as info:
+        parse_domain(text, "d.pddl")
+    err = info.value
+    assert (err.line, err.column) == (5, 3)
+    assert "section ':action' starts inside the list opened at line 4, column 3" in str(err)
+
+
+def test_a_problem_missing_a_parenthesis_in_init_points_at_the_goal() -> None:
+    text = PROBLEM.replace("(clear b))", "(clear b)", 1)
+    with pytest.raises(PDDLParseError) as info:
+        parse_problem(text, "p.pddl", parse_domain(DOMAIN, "d.pddl"))
+    assert (info.value.line, info.value.column) == (4, 3)
+    assert str(info.value).startswith("p.pddl:4:3: missing ')'")
