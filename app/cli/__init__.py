@@ -18,8 +18,28 @@ cli = typer.Typer(
 
 
 def main() -> None:
-    """Console-script entry point."""
-    cli()
+    """Console-script entry point.
+
+    Usage mistakes (a missing argument, a value out of range) get one line on stderr and exit
+    status 2, like every other bad input, instead of click's framed usage box.
+    """
+    import sys
+
+    try:
+        code = cli(standalone_mode=False)
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        sys.exit(130)
+    except Exception as exc:
+        # Click's usage errors (vendored inside typer, so matched by shape, not by class).
+        message = getattr(exc, "format_message", None)
+        if message is None or not isinstance(getattr(exc, "exit_code", None), int):
+            raise
+        ctx = getattr(exc, "ctx", None)
+        command = ctx.command_path if ctx is not None else "explicable"
+        typer.echo(f"{command}: {' '.join(message().split())} (see '{command} --help')", err=True)
+        sys.exit(exc.exit_code)  # type: ignore[attr-defined]
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 # Command modules register themselves on import (one line each).

@@ -55,3 +55,19 @@ def test_the_decorator_keeps_the_command_signature_and_lets_bugs_through() -> No
 
 def test_one_line_collapses_whitespace() -> None:
     assert one_line("a\n  b\tc \n") == "a b c"
+
+
+def test_usage_mistakes_are_one_line_with_exit_status_2() -> None:
+    """The console script, not CliRunner: click's framed usage box becomes one line."""
+    import subprocess
+    import sys
+
+    script = "import sys; from app.cli import main; sys.argv[0] = 'explicable'; main()"
+    for argv, needle in [(["plan"], "Missing argument"),
+                         (["plan", "--limit", "-1", "d", "p"], "--limit"),
+                         (["nosuch"], "No such command")]:
+        proc = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True, text=True)
+        assert proc.returncode == 2, proc.stderr
+        assert proc.stdout == ""
+        assert len(proc.stderr.strip().splitlines()) == 1 and needle in proc.stderr
+        assert "Traceback" not in proc.stderr
