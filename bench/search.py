@@ -75,12 +75,12 @@ def car_problems() -> list[BenchProblem]:
     the optimal cost + 3 (as the must-show test sets it)."""
     from planner.pddl.printer import print_domain
     from planner.search import all_optimal_plans, optimal_plan
-    from planner.study import load_study, mapping_for, reference_human
+    from planner.study import load_study, reference_human
     from planner.validate import validate
 
     study = load_study(ROOT / "studies" / "car")
     human, _ = reference_human(study)
-    mapping = mapping_for(study.mapping, human)
+    mapping = study.mapping.for_human(human)
     out = []
     for name in CAR_PROBLEMS:
         problem = study.problem(name)
