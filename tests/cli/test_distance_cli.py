@@ -7,35 +7,14 @@ import re
 from pathlib import Path
 
 import pytest
+from pddl_fixtures import LANE_HUMAN as HUMAN
+from pddl_fixtures import LANE_MAPPING_TOML
+from pddl_fixtures import LANE_PROBLEM as PROBLEM
+from pddl_fixtures import LANE_ROBOT as ROBOT
+from pddl_fixtures import LANE_WAIT_PROBLEM as WAIT_PROBLEM
 from typer.testing import CliRunner
 
 from app.cli import cli
-
-ROBOT = """
-(define (domain lane-r)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell)
-  (:predicates (at ?c - cell) (next ?a ?b - cell) (light) (waited))
-  (:action lighton :parameters () :precondition (and (not (light))) :effect (and (light)))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (at ?a) (next ?a ?b)) :effect (and (at ?b) (not (at ?a))))
-  (:action wait1 :parameters (?c - cell) :precondition (and (at ?c)) :effect (and (waited)))
-  (:action wait2 :parameters (?c - cell) :precondition (and (at ?c) (light)) :effect (and (waited))))
-"""
-HUMAN = """
-(define (domain lane-h)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell)
-  (:predicates (at ?c - cell) (next ?a ?b - cell) (light) (waited))
-  (:action lighton :parameters () :precondition (and (not (light))) :effect (and (light)))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (at ?a) (next ?a ?b) (light)) :effect (and (at ?b) (not (at ?a))))
-  (:action wait :parameters (?c - cell) :precondition (and (at ?c)) :effect (and (waited))))
-"""
-PROBLEM = """(define (problem lane-1) (:domain lane-r) (:objects c0 c1 c2 - cell)
-  (:init (at c0) (next c0 c1) (next c1 c2)) (:goal (and (at c2) (light))))"""
-WAIT_PROBLEM = """(define (problem lane-2) (:domain lane-r) (:objects c0 c1 c2 - cell)
-  (:init (at c0) (next c0 c1) (next c1 c2)) (:goal (and (at c1) (light) (waited))))"""
 
 
 @pytest.fixture()
@@ -48,7 +27,7 @@ def files(tmp_path: Path) -> dict[str, Path]:
     paths["p2.pddl"].write_text(WAIT_PROBLEM)
     paths["late.plan"].write_text("(move c0 c1)\n(move c1 c2)\n(lighton)\n; cost = 3 (unit cost)\n")
     paths["wait.plan"].write_text("(lighton)\n(move c0 c1)\n(wait2 c1)\n")
-    paths["mapping.toml"].write_text('[actions]\nwait = ["wait1", "wait2"]\n')
+    paths["mapping.toml"].write_text(LANE_MAPPING_TOML)
     return paths
 
 

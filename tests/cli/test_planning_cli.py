@@ -12,26 +12,14 @@ from pathlib import Path
 
 import pytest
 from ipc_benchmarks import REPO, ipc_instance
+from pddl_fixtures import BLOCKS_DOMAIN as DOMAIN
+from pddl_fixtures import BLOCKS_PROBLEM as PROBLEM
 from typer.testing import CliRunner
 
 from app.cli import cli
 
 runner = CliRunner()
 
-DOMAIN = """(define (domain t)
-  (:requirements :strips :typing)
-  (:types block - object)
-  (:predicates (on ?x - block ?y - block) (clear ?x - block))
-  (:action move
-    :parameters (?x - block ?y - block)
-    :precondition (and (clear ?x) (clear ?y))
-    :effect (and (on ?x ?y) (not (clear ?y)))))
-"""
-PROBLEM = """(define (problem p) (:domain t)
-  (:objects a b - block)
-  (:init (clear a) (clear b))
-  (:goal (and (on a b))))
-"""
 UNSOLVABLE = PROBLEM.replace("(:init (clear a) (clear b))", "(:init (clear a))")
 
 

@@ -1,7 +1,7 @@
 """The three plan distances, the composite and the distance-minimizing expected plan.
 
 Every expected value is computed by hand in the test from READING.md's definitions, on a toy
-"lane" domain small enough to list every atom, link and state.
+"lane" domain (tests/pddl_fixtures.py) small enough to list every atom, link and state.
 """
 
 from __future__ import annotations
@@ -12,6 +12,11 @@ from fractions import Fraction
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pddl_fixtures import LANE_HUMAN as HUMAN
+from pddl_fixtures import LANE_MAPPING_TOML
+from pddl_fixtures import LANE_PROBLEM as PROBLEM
+from pddl_fixtures import LANE_ROBOT as ROBOT
+from pddl_fixtures import LANE_WAIT_PROBLEM as WAIT_PROBLEM
 
 from planner.distances import (
     GOAL,
@@ -37,42 +42,7 @@ from planner.grounding import ground_pair
 from planner.mapping import IDENTITY, parse_mapping
 from planner.pddl import parse_domain, parse_problem
 
-# M_R: moving needs no light; two waiting actions (the car domain's waitAtStopSign1..3 style).
-ROBOT = """
-(define (domain lane-r)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell)
-  (:predicates (at ?c - cell) (next ?a ?b - cell) (light) (waited))
-  (:action lighton :parameters () :precondition (and (not (light))) :effect (and (light)))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (at ?a) (next ?a ?b)) :effect (and (at ?b) (not (at ?a))))
-  (:action wait1 :parameters (?c - cell) :precondition (and (at ?c)) :effect (and (waited)))
-  (:action wait2 :parameters (?c - cell) :precondition (and (at ?c) (light)) :effect (and (waited))))
-"""
-# M_H: the human expects the light before any move, and knows one `wait`.
-HUMAN = """
-(define (domain lane-h)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell)
-  (:predicates (at ?c - cell) (next ?a ?b - cell) (light) (waited))
-  (:action lighton :parameters () :precondition (and (not (light))) :effect (and (light)))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (at ?a) (next ?a ?b) (light)) :effect (and (at ?b) (not (at ?a))))
-  (:action wait :parameters (?c - cell) :precondition (and (at ?c)) :effect (and (waited))))
-"""
-PROBLEM = """
-(define (problem lane-1) (:domain lane-r)
-  (:objects c0 c1 c2 - cell)
-  (:init (at c0) (next c0 c1) (next c1 c2))
-  (:goal (and (at c2) (light))))
-"""
-WAIT_PROBLEM = """
-(define (problem lane-2) (:domain lane-r)
-  (:objects c0 c1 c2 - cell)
-  (:init (at c0) (next c0 c1) (next c1 c2))
-  (:goal (and (at c1) (light) (waited))))
-"""
-MAPPING = parse_mapping('[actions]\nwait = ["wait1", "wait2"]\n', "mapping.toml")
+MAPPING = parse_mapping(LANE_MAPPING_TOML, "mapping.toml")
 
 P = ["move c0 c1", "move c1 c2", "lighton"]            # robot: light last
 Q = ["lighton", "move c0 c1", "move c1 c2"]            # human: light first

@@ -1,7 +1,8 @@
 """LABELS.csv -> scores -> FEATURES.csv, and the simulated participants.
 
 The study here is a duck-typed stand-in with the attributes of `planner.study.Study` that
-features use, over the "lane" domain of test_distances (hand-computed values repeated below);
+features use, over the "lane" domain of tests/pddl_fixtures.py (M_R with its single wait; the
+hand-computed values of test_distances repeated below);
 the shipped studies are exercised in test_features_studies.py.
 """
 
@@ -11,6 +12,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from pddl_fixtures import LANE_HUMAN as HUMAN
+from pddl_fixtures import LANE_PROBLEM, LANE_WAIT_PROBLEM
+from pddl_fixtures import LANE_ROBOT_ONE_WAIT as ROBOT
 
 from planner.distances import NoExpectedPlanError
 from planner.distances import features as distance_features
@@ -33,24 +37,7 @@ from planner.pddl import parse_domain, parse_problem
 from planner.search import all_optimal_plans
 from planner.synthetic import judge_optimal, judge_steps, simulate_labels
 
-ROBOT = """
-(define (domain lane-r)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell)
-  (:predicates (at ?c - cell) (next ?a ?b - cell) (light) (waited))
-  (:action lighton :parameters () :precondition (and (not (light))) :effect (and (light)))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (at ?a) (next ?a ?b)) :effect (and (at ?b) (not (at ?a))))
-  (:action wait1 :parameters (?c - cell) :precondition (and (at ?c)) :effect (and (waited))))
-"""
-HUMAN = ROBOT.replace("lane-r", "lane-h").replace("(and (at ?a) (next ?a ?b))",
-                                                  "(and (at ?a) (next ?a ?b) (light))").replace("wait1", "wait")
-PROBLEMS = {
-    "lane-1": "(define (problem lane-1) (:domain lane-r) (:objects c0 c1 c2 - cell)"
-              " (:init (at c0) (next c0 c1) (next c1 c2)) (:goal (and (at c2) (light))))",
-    "lane-2": "(define (problem lane-2) (:domain lane-r) (:objects c0 c1 c2 - cell)"
-              " (:init (at c0) (next c0 c1) (next c1 c2)) (:goal (and (at c1) (light) (waited))))",
-}
+PROBLEMS = {"lane-1": LANE_PROBLEM, "lane-2": LANE_WAIT_PROBLEM}
 PLANS = {
     "lane-1.late": ("lane-1", ("move c0 c1", "move c1 c2", "lighton")),
     "lane-1.early": ("lane-1", ("lighton", "move c0 c1", "move c1 c2")),

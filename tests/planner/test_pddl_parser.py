@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import pytest
 from ipc_benchmarks import ipc_params
+from pddl_fixtures import BLOCKS_DOMAIN as DOMAIN
+from pddl_fixtures import BLOCKS_PROBLEM as PROBLEM
 
 from planner.errors import (
     PDDLError,
@@ -19,21 +21,6 @@ from planner.pddl import (
     parse_domain,
     parse_problem,
 )
-
-DOMAIN = """(define (domain t)
-  (:requirements :strips :typing)
-  (:types block - object)
-  (:predicates (on ?x - block ?y - block) (clear ?x - block))
-  (:action move
-    :parameters (?x - block ?y - block)
-    :precondition (and (clear ?x) (clear ?y))
-    :effect (and (on ?x ?y) (not (clear ?y)))))
-"""
-PROBLEM = """(define (problem p) (:domain t)
-  (:objects a b - block)
-  (:init (clear a) (clear b))
-  (:goal (and (on a b))))
-"""
 
 
 @pytest.mark.parametrize("instance", ipc_params())
