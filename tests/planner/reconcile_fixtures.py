@@ -12,42 +12,34 @@ from planner.grounding import ground_pair
 from planner.pddl import parse_domain, parse_problem
 from planner.task import Task
 
-ROBOT = """
-(define (domain grid-robot)
-  (:requirements :strips :typing :action-costs)
-  (:types cell)
-  (:predicates (at ?c - cell) (adj ?a ?b - cell) (hop2 ?a ?b - cell) (beacon))
-  (:functions (total-cost) - number)
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (at ?a) (adj ?a ?b))
-    :effect (and (not (at ?a)) (at ?b) (increase (total-cost) 1)))
+
+def grid_domain(name: str, *, hops: bool, beacon_cost: int) -> str:
+    """The grid domain `name`: moves (cost 1), `hop` (cost 2) when `hops`, a beacon toggled at
+    `beacon_cost`. One builder for both models, so they differ only where the docstring says."""
+    hop = """
   (:action hop :parameters (?a ?b - cell)
     :precondition (and (at ?a) (hop2 ?a ?b))
-    :effect (and (not (at ?a)) (at ?b) (increase (total-cost) 2)))
-  (:action beacon-on :parameters ()
-    :precondition (not (beacon))
-    :effect (and (beacon) (increase (total-cost) 1)))
-  (:action beacon-off :parameters ()
-    :precondition (beacon)
-    :effect (and (not (beacon)) (increase (total-cost) 1))))
-"""
-
-HUMAN = """
-(define (domain grid-human)
+    :effect (and (not (at ?a)) (at ?b) (increase (total-cost) 2)))""" if hops else ""
+    return f"""
+(define (domain {name})
   (:requirements :strips :typing :action-costs)
   (:types cell)
   (:predicates (at ?c - cell) (adj ?a ?b - cell) (hop2 ?a ?b - cell) (beacon))
   (:functions (total-cost) - number)
   (:action move :parameters (?a ?b - cell)
     :precondition (and (at ?a) (adj ?a ?b))
-    :effect (and (not (at ?a)) (at ?b) (increase (total-cost) 1)))
+    :effect (and (not (at ?a)) (at ?b) (increase (total-cost) 1))){hop}
   (:action beacon-on :parameters ()
     :precondition (not (beacon))
-    :effect (and (beacon) (increase (total-cost) 3)))
+    :effect (and (beacon) (increase (total-cost) {beacon_cost})))
   (:action beacon-off :parameters ()
     :precondition (beacon)
-    :effect (and (not (beacon)) (increase (total-cost) 3))))
+    :effect (and (not (beacon)) (increase (total-cost) {beacon_cost}))))
 """
+
+
+ROBOT = grid_domain("grid-robot", hops=True, beacon_cost=1)
+HUMAN = grid_domain("grid-human", hops=False, beacon_cost=3)
 
 
 def grid_problem(width: int, height: int, *, island: bool = True, goal: str | None = None,
