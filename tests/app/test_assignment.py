@@ -7,6 +7,7 @@ from __future__ import annotations
 import multiprocessing
 import threading
 from collections import Counter
+from collections.abc import Callable
 from datetime import datetime, timedelta
 
 import pytest
@@ -70,6 +71,25 @@ def state(settings: Settings, now: datetime) -> dict[str, object]:
         engine.dispose()
 
 
+def run_threads(target: Callable[[int], object], count: int, *, timeout: float) -> None:
+    """Run `target(0..count-1)` in `count` threads at once; every one must finish, none may raise."""
+    errors: list[BaseException] = []
+
+    def guarded(i: int) -> None:
+        try:
+            target(i)
+        except BaseException as error:  # noqa: BLE001 - surfaced below, in the test thread
+            errors.append(error)
+
+    threads = [threading.Thread(target=guarded, args=(i,)) for i in range(count)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=timeout)
+    assert not any(t.is_alive() for t in threads), "a thread did not finish"
+    assert not errors, errors
+
+
 def check_balanced(result: dict[str, object], *, k: int, n: int, arrivals: int, plan_count: int) -> None:
     holders: dict[int, int] = result["holders"]  # type: ignore[assignment]
     plans: dict[str, list[int]] = result["plans"]  # type: ignore[assignment]
@@ -100,24 +120,13 @@ def test_sequential_arrivals_are_balanced(settings: Settings) -> None:
     check_balanced(state(settings, now), k=2, n=3, arrivals=6, plan_count=6)
 
 
-def test_concurrent_threads_on_sqlite(settings: Settings) -> None:
+@pytest.mark.parametrize("backend", ["settings", "pg_settings"], ids=["sqlite", "postgresql"])
+def test_concurrent_threads(backend: str, request: pytest.FixtureRequest) -> None:
+    settings: Settings = request.getfixturevalue(backend)
     import_into(settings, tiny_study(plans=10, k=4, n=5))
     now, arrivals = utcnow(), 14
     barrier = threading.Barrier(arrivals)
-    errors: list[BaseException] = []
-
-    def run(i: int) -> None:
-        try:
-            arrive(settings, f"t{i}", now, barrier)
-        except BaseException as error:  # surfaced below
-            errors.append(error)
-
-    threads = [threading.Thread(target=run, args=(i,)) for i in range(arrivals)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=120)
-    assert not errors, errors
+    run_threads(lambda i: arrive(settings, f"t{i}", now, barrier), arrivals, timeout=120)
     check_balanced(state(settings, now), k=4, n=5, arrivals=arrivals, plan_count=10)
 
 
@@ -137,27 +146,6 @@ def test_concurrent_processes_on_sqlite(settings: Settings) -> None:
     check_balanced(state(settings, now), k=3, n=4, arrivals=arrivals, plan_count=8)
 
 
-def test_concurrent_threads_on_postgresql(pg_settings: Settings) -> None:
-    import_into(pg_settings, tiny_study(plans=10, k=4, n=5))
-    now, arrivals = utcnow(), 14
-    barrier = threading.Barrier(arrivals)
-    errors: list[BaseException] = []
-
-    def run(i: int) -> None:
-        try:
-            arrive(pg_settings, f"pg{i}", now, barrier)
-        except BaseException as error:
-            errors.append(error)
-
-    threads = [threading.Thread(target=run, args=(i,)) for i in range(arrivals)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=120)
-    assert not errors, errors
-    check_balanced(state(pg_settings, now), k=4, n=5, arrivals=arrivals, plan_count=10)
-
-
 def test_same_participant_starting_twice_at_once_claims_once(settings: Settings) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     now = utcnow()
@@ -168,17 +156,13 @@ def test_same_participant_starting_twice_at_once_claims_once(settings: Settings)
             s, study_id=study_id, external_id="twice", prolific=flow.ProlificParams("twice"), user_agent=None, now=now))
     barrier = threading.Barrier(6)
 
-    def tab() -> None:
+    def tab(_: int) -> None:
         with make_session_factory(engine)() as session:
             p = session.get(Participant, participant.id)
             barrier.wait(timeout=30)
             run_write(session, lambda s: flow.start(s, p, now))
 
-    threads = [threading.Thread(target=tab) for _ in range(6)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=60)
+    run_threads(tab, 6, timeout=60)
     engine.dispose()
     result = state(settings, now)
     assert len(result["plans"]["twice"]) == 3  # type: ignore[index]
