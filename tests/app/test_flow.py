@@ -8,7 +8,7 @@ import re
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
-from webtest_support import PLAN_KEY, Walker, csrf_of, import_into, tiny_study
+from webtest_support import Walker, csrf_of, import_into, plan_form, tiny_study
 
 from app.config import Settings
 from app.main import create_app
@@ -66,8 +66,7 @@ def test_order_is_seeded_and_stored(settings: Settings, client: TestClient, engi
 def test_resume_where_left_off_and_second_tab(settings: Settings, client: TestClient) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="resumer")
-    w.follow(w.consent())
-    first = w.follow(w.start())
+    first = w.first_plan()
     w.follow(w.label_and_submit(first))
     second_plan = w.current()
     assert "/plans/" in str(second_plan.url) and second_plan.url != first.url
@@ -126,7 +125,7 @@ def test_double_submitted_forms_are_idempotent(settings: Settings, client: TestC
     assert first.headers["location"] == again.headers["location"]
     plan = w.follow(first)
     submitted = w.label_and_submit(plan)
-    token, key = csrf_of(plan.text), PLAN_KEY.search(plan.text).group(1)
+    token, key = plan_form(plan.text)
     steps = len(re.findall(r'class="step[ "]', plan.text))
     resubmit = client.post(plan.url.path, data={"csrf": token, "plan": key} | {f"label-{k}": "1" for k in range(1, steps + 1)})
     assert resubmit.status_code == 303 and resubmit.headers["location"] == submitted.headers["location"]
@@ -143,9 +142,8 @@ def test_double_submitted_forms_are_idempotent(settings: Settings, client: TestC
 def test_label_only_after_its_step_was_shown(settings: Settings, client: TestClient, engine) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="watcher")
-    w.follow(w.consent())
-    plan = w.follow(w.start())
-    token, key = csrf_of(plan.text), PLAN_KEY.search(plan.text).group(1)
+    plan = w.first_plan()
+    token, key = plan_form(plan.text)
     early = client.post(f"{plan.url.path}/labels", data={"csrf": token, "plan": key, "step": 2, "value": 1})
     assert early.status_code == 409 and "not been shown" in early.text
     shown = client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 2})
@@ -166,9 +164,8 @@ def test_label_only_after_its_step_was_shown(settings: Settings, client: TestCli
 def test_plan_page_keeps_ticked_labels_on_reload(settings: Settings, client: TestClient) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="reloader")
-    w.follow(w.consent())
-    plan = w.follow(w.start())
-    token, key = csrf_of(plan.text), PLAN_KEY.search(plan.text).group(1)
+    plan = w.first_plan()
+    token, key = plan_form(plan.text)
     client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 1})
     client.post(f"{plan.url.path}/labels", data={"csrf": token, "plan": key, "step": 1, "value": 0})
     again = client.get(plan.url.path)
@@ -180,9 +177,8 @@ def test_plan_page_keeps_ticked_labels_on_reload(settings: Settings, client: Tes
 def test_no_javascript_flow_saves_labels_when_showing_next_step(settings: Settings, client: TestClient, engine) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="nojs")
-    w.follow(w.consent())
-    plan = w.follow(w.start())
-    token, key = csrf_of(plan.text), PLAN_KEY.search(plan.text).group(1)
+    plan = w.first_plan()
+    token, key = plan_form(plan.text)
     r = client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 1})
     assert r.status_code == 303 and r.headers["location"].endswith("?step=1#step-1")
     r = client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 2, "label-1": "0"})
@@ -196,10 +192,7 @@ def test_no_javascript_flow_saves_labels_when_showing_next_step(settings: Settin
 def test_questionnaire_only_once_in_training_phase(settings: Settings, client: TestClient, engine) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="asker")
-    w.follow(w.consent())
-    page = w.follow(w.start())
-    while "/plans/" in str(page.url):
-        page = w.follow(w.label_and_submit(page))
+    page = w.label_every_plan(w.first_plan())
     assert page.url.path == "/s/tiny/questionnaire"
     token = csrf_of(page.text)
     data = {"csrf": token, "q-q1": "no", "q-q2": "pick"}

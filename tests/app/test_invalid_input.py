@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
-from webtest_support import PLAN_KEY, Walker, csrf_of, import_into, tiny_study
+from webtest_support import Walker, csrf_of, import_into, plan_form, tiny_study
 
 from app.config import Settings
 from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown
@@ -37,9 +37,8 @@ def on_plan(settings: Settings, client: TestClient):  # type: ignore[no-untyped-
     """A participant on their first plan, with step 1 shown; (walker, plan page, token, key)."""
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="tester")
-    w.follow(w.consent())
-    plan = w.follow(w.start())
-    token, key = csrf_of(plan.text), PLAN_KEY.search(plan.text).group(1)
+    plan = w.first_plan()
+    token, key = plan_form(plan.text)
     assert client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 1}).status_code == 303
     return w, plan, token, key
 
@@ -95,11 +94,10 @@ def test_consent_form_needs_the_visitor_token(settings: Settings, client: TestCl
 def test_answering_for_another_participants_assignment(on_plan, client: TestClient, engine: Engine) -> None:  # type: ignore[no-untyped-def]
     _, plan, _, _ = on_plan
     other = Walker(TestClient(client.app, follow_redirects=False), pid="intruder")
-    other.follow(other.consent())
-    other_plan = other.follow(other.start())
+    other_plan = other.first_plan()
     before = snapshot(engine)
     token = csrf_of(other_plan.text)
-    key = PLAN_KEY.search(plan.text).group(1)
+    _, key = plan_form(plan.text)
     for path in ("/labels", "/shown", ""):
         r = other.client.post(f"{plan.url.path}{path}", data={"csrf": token, "plan": key, "step": 1, "value": 1,
                                                               "label-1": "1"})
@@ -154,10 +152,7 @@ def test_json_clients_get_json_errors(on_plan, client: TestClient) -> None:  # t
 def test_questionnaire_answers_are_validated(settings: Settings, client: TestClient, engine: Engine) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     w = Walker(client, pid="quiz")
-    w.follow(w.consent())
-    page = w.follow(w.start())
-    while "/plans/" in str(page.url):
-        page = w.follow(w.label_and_submit(page))
+    page = w.label_every_plan(w.first_plan())
     token = csrf_of(page.text)
     before = snapshot(engine)
     for data, message in (({"q-q1": "yes"}, "answer every question"),

@@ -176,6 +176,13 @@ def csrf_of(html: str) -> str:
     return match.group(1)
 
 
+def plan_form(html: str) -> tuple[str, str]:
+    """A plan page's form token and plan key: the two fields every form on the page posts."""
+    key = PLAN_KEY.search(html)
+    assert key, "page has no plan key"
+    return csrf_of(html), key.group(1)
+
+
 class Walker:
     """Walks one participant through a study with plain form posts, like a program would."""
 
@@ -201,6 +208,11 @@ class Walker:
         assert page.status_code == 200, page.text
         return self.client.post(f"/s/{self.slug}/start", data={"csrf": csrf_of(page.text)})
 
+    def first_plan(self) -> Any:
+        """Consent and start: the page of the first plan."""
+        self.follow(self.consent())
+        return self.follow(self.start())
+
     def follow(self, response: Any) -> Any:
         while response.status_code in (302, 303):
             response = self.client.get(response.headers["location"])
@@ -213,7 +225,7 @@ class Walker:
         return str(page.url.path)
 
     def show_all(self, page: Any, steps: int) -> None:
-        token, key = csrf_of(page.text), PLAN_KEY.search(page.text).group(1)  # type: ignore[union-attr]
+        token, key = plan_form(page.text)
         for step in range(1, steps + 1):
             r = self.client.post(f"{self.plan_url(page)}/shown", data={"csrf": token, "plan": key, "step": step},
                                  headers={"Accept": "application/json"})
@@ -222,9 +234,15 @@ class Walker:
     def label_and_submit(self, page: Any, value: int = 1) -> Any:
         steps = len(re.findall(r'class="step[ "]', page.text))
         self.show_all(page, steps)
-        token, key = csrf_of(page.text), PLAN_KEY.search(page.text).group(1)  # type: ignore[union-attr]
+        token, key = plan_form(page.text)
         data = {"csrf": token, "plan": key} | {f"label-{k}": str(value) for k in range(1, steps + 1)}
         return self.client.post(self.plan_url(page), data=data)
+
+    def label_every_plan(self, page: Any) -> Any:
+        """From the plan `page` on, label and submit each plan; the first page after the plans."""
+        while "/plans/" in str(page.url):
+            page = self.follow(self.label_and_submit(page))
+        return page
 
     def answer(self, page: Any) -> Any:
         names = sorted(set(re.findall(r'name="(q-[^"]+)" value="([^"]+)"', page.text)))
@@ -235,10 +253,7 @@ class Walker:
 
     def complete(self) -> Any:
         """Consent, start, label every plan, answer the questionnaire; the completion page."""
-        self.follow(self.consent())
-        page = self.follow(self.start())
-        while "/plans/" in str(page.url):
-            page = self.follow(self.label_and_submit(page))
+        page = self.label_every_plan(self.first_plan())
         if str(page.url).endswith("/questionnaire"):
             page = self.follow(self.answer(page))
         return page
