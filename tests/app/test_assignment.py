@@ -7,7 +7,8 @@ from __future__ import annotations
 import multiprocessing
 import threading
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from datetime import datetime, timedelta
 
 import pytest
@@ -21,20 +22,27 @@ from app.models import Assignment, Participant, Plan, PlanSlot, Study, utcnow
 from app.services import flow
 
 
-def arrive(settings: Settings, pid: str, now: datetime, barrier: threading.Barrier | None = None) -> int:
-    """One participant consents and starts labelling (through the same services as the routes)."""
+@contextmanager
+def session_on(settings: Settings) -> Iterator[Session]:
+    """A session on an engine of its own, disposed after: each thread or process gets its own."""
     engine = make_engine(settings)
     try:
         with make_session_factory(engine)() as session:
-            study_id = session.scalar(select(Study.id))
-            participant = run_write(session, lambda s: flow.consent(
-                s, study_id=study_id, external_id=pid, prolific=flow.ProlificParams(pid), user_agent=None, now=now))
-            if barrier is not None:
-                barrier.wait(timeout=30)
-            run_write(session, lambda s: flow.start(s, participant, now))
-            return participant.id
+            yield session
     finally:
         engine.dispose()
+
+
+def arrive(settings: Settings, pid: str, now: datetime, barrier: threading.Barrier | None = None) -> int:
+    """One participant consents and starts labelling (through the same services as the routes)."""
+    with session_on(settings) as session:
+        study_id = session.scalar(select(Study.id))
+        participant = run_write(session, lambda s: flow.consent(
+            s, study_id=study_id, external_id=pid, prolific=flow.ProlificParams(pid), user_agent=None, now=now))
+        if barrier is not None:
+            barrier.wait(timeout=30)
+        run_write(session, lambda s: flow.start(s, participant, now))
+        return participant.id
 
 
 def _arrive_in_process(url: str, secret: str, pid: str, now_iso: str, barrier) -> None:  # type: ignore[no-untyped-def]
@@ -44,31 +52,27 @@ def _arrive_in_process(url: str, secret: str, pid: str, now_iso: str, barrier) -
 
 def state(settings: Settings, now: datetime) -> dict[str, object]:
     """Who holds what, checked against the assignment invariants."""
-    engine = make_engine(settings)
-    try:
-        with Session(engine) as s:
-            slots = s.scalars(select(PlanSlot)).all()
-            assignments = {a.id: a for a in s.scalars(select(Assignment))}
-            participants = s.scalars(select(Participant)).all()
-            plans = s.scalars(select(Plan)).all()
-            holders: Counter[int] = Counter()
-            for slot in slots:
-                if slot.assignment_id is None:
-                    continue
-                a = assignments[slot.assignment_id]
-                live = slot.completed_at is not None or (slot.lease_expires_at is not None and slot.lease_expires_at >= now)
-                if live and a.status != "lapsed":
-                    holders[slot.plan_id] += 1
-            per_participant = {p.external_id: sorted(a.plan_id for a in assignments.values()
-                                                     if a.participant_id == p.id and a.status != "lapsed")
-                               for p in participants}
-            for a in assignments.values():
-                if a.status != "lapsed":
-                    assert sum(1 for slot in slots if slot.assignment_id == a.id) == 1, "assignment without its slot"
-            return {"holders": {p.id: holders.get(p.id, 0) for p in plans}, "plans": per_participant,
-                    "stages": {p.external_id: p.stage for p in participants}}
-    finally:
-        engine.dispose()
+    with session_on(settings) as s:
+        slots = s.scalars(select(PlanSlot)).all()
+        assignments = {a.id: a for a in s.scalars(select(Assignment))}
+        participants = s.scalars(select(Participant)).all()
+        plans = s.scalars(select(Plan)).all()
+        holders: Counter[int] = Counter()
+        for slot in slots:
+            if slot.assignment_id is None:
+                continue
+            a = assignments[slot.assignment_id]
+            live = slot.completed_at is not None or (slot.lease_expires_at is not None and slot.lease_expires_at >= now)
+            if live and a.status != "lapsed":
+                holders[slot.plan_id] += 1
+        per_participant = {p.external_id: sorted(a.plan_id for a in assignments.values()
+                                                 if a.participant_id == p.id and a.status != "lapsed")
+                           for p in participants}
+        for a in assignments.values():
+            if a.status != "lapsed":
+                assert sum(1 for slot in slots if slot.assignment_id == a.id) == 1, "assignment without its slot"
+        return {"holders": {p.id: holders.get(p.id, 0) for p in plans}, "plans": per_participant,
+                "stages": {p.external_id: p.stage for p in participants}}
 
 
 def run_threads(target: Callable[[int], object], count: int, *, timeout: float) -> None:
@@ -180,22 +184,18 @@ def test_expired_leases_go_back_to_the_pool(settings: Settings) -> None:
     assert len(result["plans"]["newcomer"]) == 3  # type: ignore[index]
     assert result["plans"]["leaver"] == []  # type: ignore[index]
     assert max(result["holders"].values()) == 1  # type: ignore[union-attr]
-    engine = make_engine(settings)
-    with Session(engine) as s:
+    with session_on(settings) as s:
         leaver = s.scalar(select(Participant).where(Participant.external_id == "leaver"))
         assert {a.status for a in leaver.assignments} == {"lapsed"}
-    engine.dispose()
 
 
 def test_activity_renews_the_lease(settings: Settings) -> None:
     import_into(settings, tiny_study(plans=3, k=1, n=3, lease_minutes=30))
     now = utcnow()
     pid = arrive(settings, "active", now)
-    engine = make_engine(settings)
-    with make_session_factory(engine)() as session:
+    with session_on(settings) as session:
         p = session.get(Participant, pid)
         run_write(session, lambda s: flow.touch(s, p, now + timedelta(minutes=25)))
-    engine.dispose()
     arrive(settings, "newcomer", now + timedelta(minutes=40))
     result = state(settings, now + timedelta(minutes=40))
     assert len(result["plans"]["active"]) == 3 and result["plans"]["newcomer"] == []  # type: ignore[index]
@@ -205,8 +205,7 @@ def test_completed_plans_are_never_taken_back(settings: Settings) -> None:
     import_into(settings, tiny_study(plans=3, k=1, n=1, lease_minutes=30))
     now = utcnow()
     pid = arrive(settings, "finisher", now)
-    engine = make_engine(settings)
-    with make_session_factory(engine)() as session:
+    with session_on(settings) as session:
         p = session.get(Participant, pid)
         a = p.assignments[0]
         for step in range(1, len(a.plan.steps) + 1):
@@ -214,7 +213,6 @@ def test_completed_plans_are_never_taken_back(settings: Settings) -> None:
         labels = {k: 1 for k in range(1, len(a.plan.steps) + 1)}
         run_write(session, lambda s: flow.submit_plan(s, p, a, labels, now))
         done_plan = a.plan_id
-    engine.dispose()
     later = now + timedelta(days=2)
     for i in range(3):
         arrive(settings, f"late{i}", later)
@@ -232,12 +230,10 @@ def test_lapsed_participant_gets_a_replacement_plan(settings: Settings) -> None:
     later = now + timedelta(minutes=45)
     arrive(settings, "quick", later)  # all four plans have one free slot now: takes any two
     taken_from_slow = original & set(state(settings, later)["plans"]["quick"])  # type: ignore[index]
-    engine = make_engine(settings)
-    with make_session_factory(engine)() as session:
+    with session_on(settings) as session:
         slow = session.get(Participant, pid)
         run_write(session, lambda s: flow.touch(s, slow, later))
         statuses = Counter(a.status for a in session.scalars(select(Assignment).where(Assignment.participant_id == pid)))
-    engine.dispose()
     result = state(settings, later)
     assert statuses["lapsed"] == len(taken_from_slow)
     assert len(result["plans"]["slow"]) == 2  # type: ignore[index]
