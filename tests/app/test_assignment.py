@@ -45,6 +45,13 @@ def arrive(settings: Settings, pid: str, now: datetime, barrier: threading.Barri
         return participant.id
 
 
+def touch(settings: Settings, pid: int, at: datetime) -> None:
+    """Participant `pid` shows activity at `at`: renews their leases, or finds which lapsed."""
+    with session_on(settings) as session:
+        participant = session.get(Participant, pid)
+        run_write(session, lambda s: flow.touch(s, participant, at))
+
+
 def _arrive_in_process(url: str, secret: str, pid: str, now_iso: str, barrier) -> None:  # type: ignore[no-untyped-def]
     settings = Settings(environment="test", database_url=url, secret_key=secret)
     arrive(settings, pid, datetime.fromisoformat(now_iso), barrier)
@@ -193,9 +200,7 @@ def test_activity_renews_the_lease(settings: Settings) -> None:
     import_into(settings, tiny_study(plans=3, k=1, n=3, lease_minutes=30))
     now = utcnow()
     pid = arrive(settings, "active", now)
-    with session_on(settings) as session:
-        p = session.get(Participant, pid)
-        run_write(session, lambda s: flow.touch(s, p, now + timedelta(minutes=25)))
+    touch(settings, pid, now + timedelta(minutes=25))
     arrive(settings, "newcomer", now + timedelta(minutes=40))
     result = state(settings, now + timedelta(minutes=40))
     assert len(result["plans"]["active"]) == 3 and result["plans"]["newcomer"] == []  # type: ignore[index]
@@ -230,9 +235,8 @@ def test_lapsed_participant_gets_a_replacement_plan(settings: Settings) -> None:
     later = now + timedelta(minutes=45)
     arrive(settings, "quick", later)  # all four plans have one free slot now: takes any two
     taken_from_slow = original & set(state(settings, later)["plans"]["quick"])  # type: ignore[index]
+    touch(settings, pid, later)
     with session_on(settings) as session:
-        slow = session.get(Participant, pid)
-        run_write(session, lambda s: flow.touch(s, slow, later))
         statuses = Counter(a.status for a in session.scalars(select(Assignment).where(Assignment.participant_id == pid)))
     result = state(settings, later)
     assert statuses["lapsed"] == len(taken_from_slow)
