@@ -8,7 +8,7 @@ import pytest
 
 from planner.grounding import ground, ground_pair
 from planner.search import all_optimal_plans, optimal_plan
-from planner.study import Study, human_model, load_study, mapping_for, reference_human
+from planner.study import Study, human_model, load_study, reference_human
 from planner.validate import validate
 
 CAR = Path(__file__).resolve().parents[2] / "studies" / "car"
@@ -87,7 +87,7 @@ def test_four_way_stop_people_wait_only_for_cars_with_priority(car: Study, human
     # With three cars ahead, the robot's three waits are exactly what people expect.
     robot_task, _ = ground_pair(car.robot, human, car.problem("four-way-stop-7").problem)
     plan = optimal_plan(robot_task).plan
-    mapping = mapping_for(car.mapping, human)
+    mapping = car.mapping.for_human(human)
     assert plan is not None and tuple(mapping.canonical_robot(s) for s in plan) in _expected(car, human, "four-way-stop-7")
 
 
