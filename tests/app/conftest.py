@@ -14,7 +14,15 @@ from sqlalchemy import Engine
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from webtest_support import postgres_available, sqlite_settings  # noqa: E402
+from webtest_support import (  # noqa: E402
+    OnPlan,
+    Walker,
+    import_into,
+    plan_form,
+    postgres_available,
+    sqlite_settings,
+    tiny_study,
+)
 
 from app.config import Settings  # noqa: E402
 from app.db import make_engine  # noqa: E402
@@ -64,3 +72,12 @@ def engine(settings: Settings) -> Iterator[Engine]:
 def client(settings: Settings) -> Iterator[TestClient]:
     with TestClient(create_app(settings), follow_redirects=False) as client:
         yield client
+
+
+@pytest.fixture
+def on_first_plan(settings: Settings, client: TestClient) -> OnPlan:
+    """A participant of the tiny study (6 plans, k=2, n=3) on their first plan, no step shown yet."""
+    import_into(settings, tiny_study(plans=6, k=2, n=3))
+    walker = Walker(client, pid="tester")
+    page = walker.first_plan()
+    return OnPlan(walker, page, *plan_form(page.text))

@@ -8,7 +8,7 @@ import re
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
-from webtest_support import Walker, csrf_of, import_into, plan_form, tiny_study
+from webtest_support import OnPlan, Walker, csrf_of, import_into, plan_form, tiny_study
 
 from app.config import Settings
 from app.main import create_app
@@ -139,11 +139,8 @@ def test_double_submitted_forms_are_idempotent(settings: Settings, client: TestC
         assert len(labels) == steps and all(label.changes == 0 for label in labels)
 
 
-def test_label_only_after_its_step_was_shown(settings: Settings, client: TestClient, engine) -> None:
-    import_into(settings, tiny_study(plans=6, k=2, n=3))
-    w = Walker(client, pid="watcher")
-    plan = w.first_plan()
-    token, key = plan_form(plan.text)
+def test_label_only_after_its_step_was_shown(on_first_plan: OnPlan, client: TestClient, engine) -> None:
+    _, plan, token, key = on_first_plan
     early = client.post(f"{plan.url.path}/labels", data={"csrf": token, "plan": key, "step": 2, "value": 1})
     assert early.status_code == 409 and "not been shown" in early.text
     shown = client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 2})
@@ -161,11 +158,8 @@ def test_label_only_after_its_step_was_shown(settings: Settings, client: TestCli
         assert label.shown_at == shown_row.first_shown_at <= label.labelled_at <= label.updated_at
 
 
-def test_plan_page_keeps_ticked_labels_on_reload(settings: Settings, client: TestClient) -> None:
-    import_into(settings, tiny_study(plans=6, k=2, n=3))
-    w = Walker(client, pid="reloader")
-    plan = w.first_plan()
-    token, key = plan_form(plan.text)
+def test_plan_page_keeps_ticked_labels_on_reload(on_first_plan: OnPlan, client: TestClient) -> None:
+    _, plan, token, key = on_first_plan
     client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 1})
     client.post(f"{plan.url.path}/labels", data={"csrf": token, "plan": key, "step": 1, "value": 0})
     again = client.get(plan.url.path)
@@ -174,11 +168,8 @@ def test_plan_page_keeps_ticked_labels_on_reload(settings: Settings, client: Tes
     assert re.search(r'<fieldset class="label-choice" disabled aria-labelledby="action-2"', again.text)
 
 
-def test_no_javascript_flow_saves_labels_when_showing_next_step(settings: Settings, client: TestClient, engine) -> None:
-    import_into(settings, tiny_study(plans=6, k=2, n=3))
-    w = Walker(client, pid="nojs")
-    plan = w.first_plan()
-    token, key = plan_form(plan.text)
+def test_no_javascript_flow_saves_labels_when_showing_next_step(on_first_plan: OnPlan, client: TestClient, engine) -> None:
+    _, plan, token, key = on_first_plan
     r = client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 1})
     assert r.status_code == 303 and r.headers["location"].endswith("?step=1#step-1")
     r = client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 2, "label-1": "0"})

@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
-from webtest_support import Walker, csrf_of, import_into, plan_form, tiny_study
+from webtest_support import OnPlan, Walker, csrf_of, import_into, tiny_study
 
 from app.config import Settings
 from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown
@@ -33,14 +33,11 @@ def snapshot(engine: Engine) -> tuple[object, ...]:
 
 
 @pytest.fixture
-def on_plan(settings: Settings, client: TestClient):  # type: ignore[no-untyped-def]
+def on_plan(on_first_plan: OnPlan, client: TestClient) -> OnPlan:
     """A participant on their first plan, with step 1 shown; (walker, plan page, token, key)."""
-    import_into(settings, tiny_study(plans=6, k=2, n=3))
-    w = Walker(client, pid="tester")
-    plan = w.first_plan()
-    token, key = plan_form(plan.text)
+    _, plan, token, key = on_first_plan
     assert client.post(f"{plan.url.path}/shown", data={"csrf": token, "plan": key, "step": 1}).status_code == 303
-    return w, plan, token, key
+    return on_first_plan
 
 
 def test_forged_token_is_refused(on_plan, client: TestClient, engine: Engine) -> None:  # type: ignore[no-untyped-def]
@@ -92,12 +89,11 @@ def test_consent_form_needs_the_visitor_token(settings: Settings, client: TestCl
 
 
 def test_answering_for_another_participants_assignment(on_plan, client: TestClient, engine: Engine) -> None:  # type: ignore[no-untyped-def]
-    _, plan, _, _ = on_plan
+    _, plan, _, key = on_plan
     other = Walker(TestClient(client.app, follow_redirects=False), pid="intruder")
     other_plan = other.first_plan()
     before = snapshot(engine)
     token = csrf_of(other_plan.text)
-    _, key = plan_form(plan.text)
     for path in ("/labels", "/shown", ""):
         r = other.client.post(f"{plan.url.path}{path}", data={"csrf": token, "plan": key, "step": 1, "value": 1,
                                                               "label-1": "1"})

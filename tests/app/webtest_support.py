@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from fastapi.testclient import TestClient
 
@@ -181,6 +181,15 @@ def plan_form(html: str) -> tuple[str, str]:
     key = PLAN_KEY.search(html)
     assert key, "page has no plan key"
     return csrf_of(html), key.group(1)
+
+
+class OnPlan(NamedTuple):
+    """A participant on a plan page: who, the page, and the page's form token and plan key."""
+
+    walker: Walker
+    page: Any
+    token: str
+    key: str
 
 
 class Walker:
