@@ -1,5 +1,5 @@
 """Fixtures for tests/app: a migrated temporary SQLite database, a throwaway PostgreSQL
-database, an engine on it, and a TestClient of the app on it."""
+database, an engine on it, a TestClient of the app on it, and a participant on their first plan."""
 
 from __future__ import annotations
 

@@ -15,33 +15,29 @@ STUDIES = Path(__file__).resolve().parents[2] / "studies"
 
 
 @pytest.fixture(scope="module")
-def car_rows() -> list[ProblemCheck]:
-    study = load_study(STUDIES / "car")
-    human, _ = reference_human(study)
-    return check_study(study, human)
+def rows() -> dict[str, list[ProblemCheck]]:
+    """check_study of each shipped study against its reference M_H, computed once for the module."""
+    checks = {}
+    for slug in ("car", "delivery"):
+        study = load_study(STUDIES / slug)
+        human, _ = reference_human(study)
+        checks[slug] = check_study(study, human)
+    return checks
 
 
-@pytest.fixture(scope="module")
-def delivery_rows() -> list[ProblemCheck]:
-    study = load_study(STUDIES / "delivery")
-    human, _ = reference_human(study)
-    return check_study(study, human)
-
-
-@pytest.mark.parametrize("rows_fixture", ["car_rows", "delivery_rows"])
+@pytest.mark.parametrize("slug", ["car", "delivery"])
 def test_optimal_robot_plan_is_unexpected_on_at_least_half_the_test_problems(
-        rows_fixture: str, request: pytest.FixtureRequest) -> None:
-    rows: list[ProblemCheck] = request.getfixturevalue(rows_fixture)
-    tests = [r for r in rows if r.split == "test"]
-    assert all(r.status == "solved" and r.expected_complete for r in rows)
+        slug: str, rows: dict[str, list[ProblemCheck]]) -> None:
+    tests = [r for r in rows[slug] if r.split == "test"]
+    assert all(r.status == "solved" and r.expected_complete for r in rows[slug])
     unexpected = [r.problem for r in tests if r.optimal_is_expected is False]
     assert len(unexpected) * 2 >= len(tests), unexpected
 
 
 def test_car_explicable_plans_cost_more_on_several_test_problems_and_the_same_on_others(
-        car_rows: list[ProblemCheck]) -> None:
+        rows: dict[str, list[ProblemCheck]]) -> None:
     """Figure 6 of the paper: 7 of 13 dearer, 6 as cheap."""
-    tests = [r for r in car_rows if r.split == "test"]
+    tests = [r for r in rows["car"] if r.split == "test"]
     assert len(tests) == 13
     assert all(r.explicable_cost is not None and r.robot_cost is not None for r in tests)
     dearer = [r.problem for r in tests if r.explicable_cost > r.robot_cost]  # type: ignore[operator]
@@ -51,17 +47,17 @@ def test_car_explicable_plans_cost_more_on_several_test_problems_and_the_same_on
     assert all(r.optimal_is_expected is False for r in tests if r.problem in dearer)
 
 
-def test_delivery_explicable_plans_are_all_dearer(delivery_rows: list[ProblemCheck]) -> None:
+def test_delivery_explicable_plans_are_all_dearer(rows: dict[str, list[ProblemCheck]]) -> None:
     """Figure 8: whenever cups are involved, separate trips make every explicable plan dearer."""
-    tests = [r for r in delivery_rows if r.split == "test"]
+    tests = [r for r in rows["delivery"] if r.split == "test"]
     assert len(tests) == 8
     assert all(r.explicable_cost > r.robot_cost for r in tests)  # type: ignore[operator]
 
 
-def test_rows_count_the_shipped_plans(car_rows: list[ProblemCheck]) -> None:
-    by_name = {r.problem: r for r in car_rows}
+def test_rows_count_the_shipped_plans(rows: dict[str, list[ProblemCheck]]) -> None:
+    by_name = {r.problem: r for r in rows["car"]}
     assert by_name["lane-change-left-1"].plans_checked == 4
-    assert all(r.plans_checked == 0 for r in car_rows if r.split == "test")
+    assert all(r.plans_checked == 0 for r in rows["car"] if r.split == "test")
 
 
 def test_explicable_cost_chooses_the_cheapest_robot_version_of_an_expected_step() -> None:
