@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +24,15 @@ CAR, DELIVERY = str(REPO / "studies" / "car"), str(REPO / "studies" / "delivery"
 def env(tmp_path: Path) -> dict[str, str]:
     return {"DATABASE_URL": f"sqlite:///{tmp_path / 'cli.db'}", "ENVIRONMENT": "test",
             "SECRET_KEY": "cli-tests-" + "k" * 40}
+
+
+@pytest.fixture
+def car_copy(env: dict[str, str], tmp_path: Path) -> Path:
+    """A migrated database and a copy of the car study package, for a test to edit."""
+    assert run(env, "db", "upgrade")[0] == 0
+    copy = tmp_path / "car"
+    shutil.copytree(CAR, copy)
+    return copy
 
 
 def run(env: dict[str, str], *args: str) -> tuple[int, str, str]:
@@ -64,28 +74,18 @@ def test_study_import_creates_then_leaves_unchanged_then_skips(env: dict[str, st
     assert counts(env) == first
 
 
-def test_changed_package_becomes_a_new_version(env: dict[str, str], tmp_path: Path) -> None:
-    import shutil
-
-    run(env, "db", "upgrade")
-    copy = tmp_path / "car"
-    shutil.copytree(CAR, copy)
-    assert run(env, "study", "import", str(copy))[0] == 0
-    toml = copy / "study.toml"
+def test_changed_package_becomes_a_new_version(env: dict[str, str], car_copy: Path) -> None:
+    assert run(env, "study", "import", str(car_copy))[0] == 0
+    toml = car_copy / "study.toml"
     toml.write_text(toml.read_text().replace('name = "Autonomous car"', 'name = "Autonomous car (v2)"'))
-    code, out, _ = run(env, "study", "import", str(copy), "--json")
+    code, out, _ = run(env, "study", "import", str(car_copy), "--json")
     assert code == 0 and json.loads(out)[0]["status"] == "updated" and json.loads(out)[0]["version"] == 2
     assert counts(env)["study_versions"] == 2
 
 
-def test_bad_package_imports_nothing(env: dict[str, str], tmp_path: Path) -> None:
-    import shutil
-
-    run(env, "db", "upgrade")
-    broken = tmp_path / "broken"
-    shutil.copytree(CAR, broken)
-    (broken / "robot.pddl").write_text("(define (domain car) (:action oops")
-    code, out, err = run(env, "study", "import", CAR, str(broken))
+def test_bad_package_imports_nothing(env: dict[str, str], car_copy: Path, tmp_path: Path) -> None:
+    (car_copy / "robot.pddl").write_text("(define (domain car) (:action oops")
+    code, out, err = run(env, "study", "import", CAR, str(car_copy))
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and "robot.pddl" in err
     assert counts(env)["studies"] == 0
