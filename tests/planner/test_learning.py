@@ -6,6 +6,9 @@ import json
 import os
 import stat
 import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -139,6 +142,13 @@ def saved(tmp_path, report):
     return folder, X
 
 
+def edit_metadata(folder: Path, edit: Callable[[dict[str, Any]], object]) -> None:
+    """Rewrite the saved metadata.json through `edit`, as anyone with write access to the folder could."""
+    document = json.loads((folder / "metadata.json").read_text())
+    edit(document)
+    (folder / "metadata.json").write_text(json.dumps(document))
+
+
 def test_round_trip_keeps_predictions_and_metadata(saved, report):
     folder, X = saved
     loaded = load_model(folder, key=KEY)
@@ -171,18 +181,14 @@ def test_foreign_pickle_with_its_own_digest_is_refused(saved):
     folder, _ = saved
     evil = pickle.dumps({"not": "a model"})
     (folder / "model.pkl").write_bytes(evil)
-    document = json.loads((folder / "metadata.json").read_text())
-    document["model_sha256"] = hashlib.sha256(evil).hexdigest()
-    (folder / "metadata.json").write_text(json.dumps(document))
+    edit_metadata(folder, lambda document: document.update(model_sha256=hashlib.sha256(evil).hexdigest()))
     with pytest.raises(ModelError, match="signature does not verify"):
         load_model(folder, key=KEY)
 
 
 def test_edited_metadata_is_refused(saved):
     folder, _ = saved
-    document = json.loads((folder / "metadata.json").read_text())
-    document["human_model_hash"] = None  # e.g. to dodge the M_H check
-    (folder / "metadata.json").write_text(json.dumps(document))
+    edit_metadata(folder, lambda document: document.update(human_model_hash=None))  # e.g. to dodge the M_H check
     with pytest.raises(ModelError, match="metadata was modified"):
         load_model(folder, key=KEY)
 
@@ -195,9 +201,7 @@ def test_model_of_another_installation_is_refused(saved):
 
 def test_unsigned_or_foreign_folders_are_refused(saved, tmp_path):
     folder, _ = saved
-    document = json.loads((folder / "metadata.json").read_text())
-    del document["signature"]
-    (folder / "metadata.json").write_text(json.dumps(document))
+    edit_metadata(folder, lambda document: document.pop("signature"))
     with pytest.raises(ModelError, match="unsigned"):
         load_model(folder, key=KEY)
     (tmp_path / "other").mkdir()
