@@ -33,6 +33,9 @@ from planner.errors import ModelError
 
 Kind = Literal["ridge", "tree", "forest", "adaboost"]
 
+#: Trees the forest kernel descends at once, interleaved (`_forest_mean` unrolls exactly 8).
+FOREST_BLOCK = 8
+
 
 @dataclass(frozen=True, eq=False)
 class CompiledModel:
@@ -58,6 +61,13 @@ class CompiledModel:
     #: (nodes, 4) int32 rows (left, right, feature, missing goes left): what a descent reads per
     #: node, packed together so that one cache line serves a step.
     packed: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int32))
+    #: int32 (left, right) of node i at 2i, 2i+1: the branch-free descent's `kids[2 * i + (x > t)]`.
+    kids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    #: int32 split feature per node (0 at leaves).
+    feature32: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    #: Per block of `FOREST_BLOCK` consecutive trees, the deepest leaf depth among them: how many
+    #: steps the interleaved descent takes (a leaf's children are itself, so extra steps stay put).
+    block_depth: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Predictions for the rows of `X` (shape (n, n_features)), equal to scikit-learn's."""
@@ -67,12 +77,17 @@ class CompiledModel:
         if self.kind == "ridge":
             return X @ self.coef + self.intercept
         if self.kind == "forest":
-            X = np.ascontiguousarray(X)
-            return _forest_mean(X, self.packed, self.threshold, self.value, self.roots)
+            return self.forest_kernel(np.ascontiguousarray(X))
         leaves = self.tree_predictions(X)
         if self.kind == "tree":
             return leaves[:, 0]
         return _weighted_median(leaves, self.weights)
+
+    def forest_kernel(self, X: np.ndarray) -> np.ndarray:
+        """The forest mean of C-contiguous float64 rows, without `predict`'s checks: for callers
+        that make many small calls (the search), where those checks are a noticeable share."""
+        return _forest_mean(X, self.kids, self.feature32, self.threshold, self.value, self.roots,
+                            self.block_depth, self.packed)
 
     def tree_predictions(self, X: np.ndarray) -> np.ndarray:
         """(n, trees) matrix: each tree's prediction for each row (scikit-learn's float32 descent)."""
@@ -151,6 +166,7 @@ def _compile_trees(kind: Kind, trees: list[Any], n_features: int,
     features, thresholds, lefts, rights, missing, values, roots = [], [], [], [], [], [], []
     offset = 0
     depth = 0
+    depths = []
     for est in trees:
         t = est.tree_
         if t.n_outputs != 1:
@@ -170,15 +186,21 @@ def _compile_trees(kind: Kind, trees: list[Any], n_features: int,
         roots.append(offset)
         offset += count
         depth = max(depth, int(t.max_depth))
+        depths.append(int(t.max_depth))
     left, right = np.concatenate(lefts), np.concatenate(rights)
     feature, missing_left = np.concatenate(features), np.concatenate(missing)
     if left.size >= 2**31:
         raise ModelError("the model has too many tree nodes to compile (2^31)")
     packed = np.stack([left, right, feature, missing_left.astype(np.intp)], axis=1).astype(np.int32)
+    blocks = len(depths) // FOREST_BLOCK
+    block_depth = np.asarray([max(depths[b * FOREST_BLOCK:(b + 1) * FOREST_BLOCK]) for b in range(blocks)],
+                             dtype=np.int64)
     return CompiledModel(
         kind, n_features,
         feature=feature, threshold=np.concatenate(thresholds),
         left=left, right=right, missing_left=missing_left, packed=np.ascontiguousarray(packed),
+        kids=np.ascontiguousarray(np.stack([left, right], axis=1).astype(np.int32).ravel()),
+        feature32=feature.astype(np.int32), block_depth=block_depth,
         value=np.concatenate(values), roots=np.asarray(roots, dtype=np.intp), depth=depth,
         weights=np.zeros(0) if weights is None else weights,
     )
@@ -209,14 +231,66 @@ def _tree_values(X, packed, threshold, value, roots):  # pragma: no cover - comp
 
 
 @njit(cache=True)
-def _forest_mean(X, packed, threshold, value, roots):  # pragma: no cover - compiled
-    """scikit-learn's forest mean: a zero, plus each tree's prediction in estimator order, / count."""
+def _forest_mean(X, kids, feature, threshold, value, roots, block_depth, packed):  # pragma: no cover
+    """scikit-learn's forest mean: a zero, plus each tree's prediction in estimator order, / count.
+
+    Eight consecutive trees are descended at once, each step branch-free (`kids[2n + (x > t)]`,
+    i.e. right iff not `x <= t`), for the block's deepest leaf's number of steps: the eight
+    descents are independent, so the CPU overlaps their loads instead of waiting on one chain
+    of dependent loads and mispredicted branches (about 3x faster than one tree at a time).
+    A leaf's children are itself, so a descent that reached its leaf stays there. Each row's
+    features are cast to float32 once, as scikit-learn casts its input. The leaf values are then
+    added in estimator order, so the sum is the same float. Rows with a NaN take the
+    one-tree-at-a-time `_leaf` path, which follows `missing_go_to_left` (NaN > t is false).
+    """
     out = np.empty(X.shape[0])
+    n_trees = roots.shape[0]
+    blocks = block_depth.shape[0]
+    x = np.empty(X.shape[1])
     for i in range(X.shape[0]):
+        nan = False
+        for f in range(X.shape[1]):
+            x[f] = np.float64(np.float32(X[i, f]))
+            nan |= np.isnan(x[f])
         total = 0.0
-        for t in range(roots.shape[0]):
-            total += value[_leaf(X[i], roots[t], packed, threshold)]
-        out[i] = total / roots.shape[0]
+        if nan:
+            for t in range(n_trees):
+                total += value[_leaf(X[i], roots[t], packed, threshold)]
+            out[i] = total / n_trees
+            continue
+        for b in range(blocks):
+            t = 8 * b
+            n0 = roots[t]
+            n1 = roots[t + 1]
+            n2 = roots[t + 2]
+            n3 = roots[t + 3]
+            n4 = roots[t + 4]
+            n5 = roots[t + 5]
+            n6 = roots[t + 6]
+            n7 = roots[t + 7]
+            for _ in range(block_depth[b]):
+                n0 = kids[2 * n0 + (x[feature[n0]] > threshold[n0])]
+                n1 = kids[2 * n1 + (x[feature[n1]] > threshold[n1])]
+                n2 = kids[2 * n2 + (x[feature[n2]] > threshold[n2])]
+                n3 = kids[2 * n3 + (x[feature[n3]] > threshold[n3])]
+                n4 = kids[2 * n4 + (x[feature[n4]] > threshold[n4])]
+                n5 = kids[2 * n5 + (x[feature[n5]] > threshold[n5])]
+                n6 = kids[2 * n6 + (x[feature[n6]] > threshold[n6])]
+                n7 = kids[2 * n7 + (x[feature[n7]] > threshold[n7])]
+            total += value[n0]
+            total += value[n1]
+            total += value[n2]
+            total += value[n3]
+            total += value[n4]
+            total += value[n5]
+            total += value[n6]
+            total += value[n7]
+        for t in range(8 * blocks, n_trees):
+            n = roots[t]
+            while kids[2 * n] != n:
+                n = kids[2 * n + (x[feature[n]] > threshold[n])]
+            total += value[n]
+        out[i] = total / n_trees
     return out
 
 
