@@ -61,13 +61,19 @@ class CompiledModel:
     #: (nodes, 4) int32 rows (left, right, feature, missing goes left): what a descent reads per
     #: node, packed together so that one cache line serves a step.
     packed: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int32))
-    #: int32 (left, right) of node i at 2i, 2i+1: the branch-free descent's `kids[2 * i + (x > t)]`.
-    kids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
-    #: int32 split feature per node (0 at leaves).
-    feature32: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
     #: Per block of `FOREST_BLOCK` consecutive trees, the deepest leaf depth among them: how many
     #: steps the interleaved descent takes (a leaf's children are itself, so extra steps stay put).
     block_depth: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: Trees in preorder (left child = node + 1), one int64 per node: low half the float32 bits
+    #: of the largest float32 <= threshold (-inf at leaves), high half `right << compact_shift | feature`
+    #: (a leaf's right is itself). 8 bytes per node instead of 20 in three arrays: the search
+    #: calls the forest between long stretches of Python, so most steps miss the cache and
+    #: the bytes a step touches are what it costs.
+    compact: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: Leaf values by `compact` node index.
+    compact_value: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: Bits of `feature` in a `compact` node's high half (below `right`).
+    compact_shift: int = 0
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Predictions for the rows of `X` (shape (n, n_features)), equal to scikit-learn's."""
@@ -86,8 +92,9 @@ class CompiledModel:
     def forest_kernel(self, X: np.ndarray) -> np.ndarray:
         """The forest mean of C-contiguous float64 rows, without `predict`'s checks: for callers
         that make many small calls (the search), where those checks are a noticeable share."""
-        return _forest_mean(X, self.kids, self.feature32, self.threshold, self.value, self.roots,
-                            self.block_depth, self.packed)
+        return _forest_mean(X, self.compact.view(np.float32), self.compact.view(np.int32),
+                            self.compact_value, self.threshold, self.value, self.roots,
+                            self.block_depth, self.compact_shift, self.packed)
 
     def tree_predictions(self, X: np.ndarray) -> np.ndarray:
         """(n, trees) matrix: each tree's prediction for each row (scikit-learn's float32 descent)."""
@@ -195,15 +202,56 @@ def _compile_trees(kind: Kind, trees: list[Any], n_features: int,
     blocks = len(depths) // FOREST_BLOCK
     block_depth = np.asarray([max(depths[b * FOREST_BLOCK:(b + 1) * FOREST_BLOCK]) for b in range(blocks)],
                              dtype=np.int64)
+    shift = max(1, (n_features - 1).bit_length())
+    if (left.size << shift) >= 2**31:
+        raise ModelError("the model has too many tree nodes to compile")
+    threshold = np.concatenate(thresholds)
+    compact, compact_value = _compact(left, right, feature, threshold, np.concatenate(values),
+                                      np.asarray(roots), shift)
     return CompiledModel(
-        kind, n_features,
-        feature=feature, threshold=np.concatenate(thresholds),
+        kind, n_features, compact=compact, compact_value=compact_value, compact_shift=shift,
+        feature=feature, threshold=threshold,
         left=left, right=right, missing_left=missing_left, packed=np.ascontiguousarray(packed),
-        kids=np.ascontiguousarray(np.stack([left, right], axis=1).astype(np.int32).ravel()),
-        feature32=feature.astype(np.int32), block_depth=block_depth,
+        block_depth=block_depth,
         value=np.concatenate(values), roots=np.asarray(roots, dtype=np.intp), depth=depth,
         weights=np.zeros(0) if weights is None else weights,
     )
+
+
+def _compact(left: np.ndarray, right: np.ndarray, feature: np.ndarray, threshold: np.ndarray,
+             value: np.ndarray, roots: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
+    """The `compact` node array and its leaf values (see the field), from the shared arrays.
+
+    A node goes left iff float32(x) <= t, i.e. iff float32(x) <= the largest float32 <= t: the
+    comparison is exact in float32. scikit-learn's depth-first builder numbers nodes in
+    preorder already; other layouts are renumbered.
+    """
+    count = left.size
+    leaf = left == np.arange(count)
+    order = np.arange(count)
+    if not np.array_equal(left[~leaf], np.flatnonzero(~leaf) + 1):
+        out: list[int] = []
+        for r in roots.tolist():
+            stack = [r]
+            while stack:
+                n = stack.pop()
+                out.append(n)
+                if not leaf[n]:
+                    stack.append(int(right[n]))
+                    stack.append(int(left[n]))
+        order = np.asarray(out, dtype=np.intp)
+    new = np.empty(count, dtype=np.intp)
+    new[order] = np.arange(count)
+    t = threshold[order]
+    t32 = t.astype(np.float32)
+    up = t32.astype(np.float64) > t
+    t32[up] = np.nextafter(t32[up], np.float32(-np.inf))
+    is_leaf = leaf[order]
+    t32[is_leaf] = -np.inf  # no finite x is <= -inf: a leaf always steps "right", to itself
+    nxt = np.where(is_leaf, np.arange(count), new[right[order]])
+    high = (nxt.astype(np.int64) << shift) | np.where(is_leaf, 0, feature[order]).astype(np.int64)
+    compact = (high << 32) | t32.view(np.uint32).astype(np.int64)
+    return np.ascontiguousarray(compact), np.ascontiguousarray(value[order])
 
 
 @njit(cache=True)
@@ -230,30 +278,40 @@ def _tree_values(X, packed, threshold, value, roots):  # pragma: no cover - comp
     return out
 
 
+@njit(cache=True, inline="always")
+def _step(node, x, thresholds, links, shift):  # pragma: no cover - compiled
+    """One branch-free descent step in `compact` nodes: right iff float32(x[f]) > t32, else node + 1."""
+    link = links[2 * node + 1]
+    go_right = np.int64(x[link & ((1 << shift) - 1)] > thresholds[2 * node])
+    return node + 1 + go_right * ((link >> shift) - node - 1)
+
+
 @njit(cache=True)
-def _forest_mean(X, kids, feature, threshold, value, roots, block_depth, packed):  # pragma: no cover
+def _forest_mean(X, thresholds, links, compact_value, threshold, value, roots, block_depth, shift,
+                 packed):  # pragma: no cover - compiled
     """scikit-learn's forest mean: a zero, plus each tree's prediction in estimator order, / count.
 
-    Eight consecutive trees are descended at once, each step branch-free (`kids[2n + (x > t)]`,
-    i.e. right iff not `x <= t`), for the block's deepest leaf's number of steps: the eight
-    descents are independent, so the CPU overlaps their loads instead of waiting on one chain
-    of dependent loads and mispredicted branches (about 3x faster than one tree at a time).
-    A leaf's children are itself, so a descent that reached its leaf stays there. Each row's
-    features are cast to float32 once, as scikit-learn casts its input. The leaf values are then
-    added in estimator order, so the sum is the same float. Rows with a NaN take the
-    one-tree-at-a-time `_leaf` path, which follows `missing_go_to_left` (NaN > t is false).
+    Eight consecutive trees are descended at once, each step branch-free, for the block's
+    deepest leaf's number of steps: the eight descents are independent, so the CPU overlaps
+    their loads instead of waiting on one chain of dependent loads and mispredicted branches.
+    A leaf steps to itself, so a descent that reached its leaf stays there. `thresholds` and
+    `links` are the float32 and int32 views of `compact` (a node's two halves share a cache
+    line). Each row's features are cast to float32 once, as scikit-learn casts its input, and
+    the leaf values are added in estimator order, so the sum is the same float. Rows with a
+    NaN or an infinity take the one-tree-at-a-time `_leaf` path on the float64 thresholds,
+    which follows `missing_go_to_left`.
     """
     out = np.empty(X.shape[0])
     n_trees = roots.shape[0]
     blocks = block_depth.shape[0]
-    x = np.empty(X.shape[1])
+    x = np.empty(X.shape[1], dtype=np.float32)
     for i in range(X.shape[0]):
-        nan = False
+        finite = True
         for f in range(X.shape[1]):
-            x[f] = np.float64(np.float32(X[i, f]))
-            nan |= np.isnan(x[f])
+            x[f] = np.float32(X[i, f])
+            finite &= np.isfinite(x[f])
         total = 0.0
-        if nan:
+        if not finite:
             for t in range(n_trees):
                 total += value[_leaf(X[i], roots[t], packed, threshold)]
             out[i] = total / n_trees
@@ -269,27 +327,27 @@ def _forest_mean(X, kids, feature, threshold, value, roots, block_depth, packed)
             n6 = roots[t + 6]
             n7 = roots[t + 7]
             for _ in range(block_depth[b]):
-                n0 = kids[2 * n0 + (x[feature[n0]] > threshold[n0])]
-                n1 = kids[2 * n1 + (x[feature[n1]] > threshold[n1])]
-                n2 = kids[2 * n2 + (x[feature[n2]] > threshold[n2])]
-                n3 = kids[2 * n3 + (x[feature[n3]] > threshold[n3])]
-                n4 = kids[2 * n4 + (x[feature[n4]] > threshold[n4])]
-                n5 = kids[2 * n5 + (x[feature[n5]] > threshold[n5])]
-                n6 = kids[2 * n6 + (x[feature[n6]] > threshold[n6])]
-                n7 = kids[2 * n7 + (x[feature[n7]] > threshold[n7])]
-            total += value[n0]
-            total += value[n1]
-            total += value[n2]
-            total += value[n3]
-            total += value[n4]
-            total += value[n5]
-            total += value[n6]
-            total += value[n7]
+                n0 = _step(n0, x, thresholds, links, shift)
+                n1 = _step(n1, x, thresholds, links, shift)
+                n2 = _step(n2, x, thresholds, links, shift)
+                n3 = _step(n3, x, thresholds, links, shift)
+                n4 = _step(n4, x, thresholds, links, shift)
+                n5 = _step(n5, x, thresholds, links, shift)
+                n6 = _step(n6, x, thresholds, links, shift)
+                n7 = _step(n7, x, thresholds, links, shift)
+            total += compact_value[n0]
+            total += compact_value[n1]
+            total += compact_value[n2]
+            total += compact_value[n3]
+            total += compact_value[n4]
+            total += compact_value[n5]
+            total += compact_value[n6]
+            total += compact_value[n7]
         for t in range(8 * blocks, n_trees):
             n = roots[t]
-            while kids[2 * n] != n:
-                n = kids[2 * n + (x[feature[n]] > threshold[n])]
-            total += value[n]
+            while (links[2 * n + 1] >> shift) != n:
+                n = _step(n, x, thresholds, links, shift)
+            total += compact_value[n]
         out[i] = total / n_trees
     return out
 
