@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import gc
 import math
+import struct
 import threading
 import time
 from bisect import bisect_left
@@ -166,6 +167,8 @@ class _Scorer:
         self.model = model
         self.bounds = model.cell_boundaries()
         self.cache: dict[tuple, float] = {}
+        #: the same cells' `heap_rank`s, what the open list orders by
+        self.ranks: dict[tuple, int] = {}
         self.rows = 0
 
     def key(self, x: tuple[float, float, float]) -> tuple:
@@ -180,6 +183,7 @@ class _Scorer:
         self.rows += len(rows)
         for k, v in zip(keys, values.tolist()):
             self.cache[k] = v
+            self.ranks[k] = heap_rank(v)
 
     def score(self, x: tuple[float, float, float]) -> float:
         k = self.key(x)
@@ -188,6 +192,23 @@ class _Scorer:
             self.fill([k], [x])
             v = self.cache[k]
         return v
+
+
+#: Bits of an open-list entry below the h rank: the generation counter (ties go to the first).
+COUNTER_BITS = 40
+_DOUBLE = struct.Struct("<d")
+_UINT64 = struct.Struct("<Q")
+
+
+def heap_rank(h: float) -> int:
+    """An int that orders as -h does (shifted above `COUNTER_BITS`): an open-list entry is
+    `heap_rank(h) | counter`, one int, so heap comparisons are int comparisons instead of
+    tuple ones, and (-h, counter) order is kept exactly. The float's bits are mapped to an
+    unsigned order-preserving key (negatives flipped, positives offset); -h + 0.0 makes -0.0
+    and 0.0 one key, since they compare equal as floats."""
+    (bits,) = _UINT64.unpack(_DOUBLE.pack(-h + 0.0))
+    key = bits ^ 0xFFFF_FFFF_FFFF_FFFF if bits >> 63 else bits | 1 << 63
+    return key << COUNTER_BITS
 
 
 _GC_LOCK = threading.Lock()
@@ -261,8 +282,10 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
     pair_cache = space.pair_cache
     pair_distance = space.pair_distance
     score_cache = scorer.cache
-    cell_key = scorer.key
-    unreachable_key = cell_key(UNREACHABLE_FEATURES)
+    rank_cache = scorer.ranks
+    cells = scorer.bounds is not None
+    b0, b1, b2 = scorer.bounds if cells else ((), (), ())
+    unreachable_key = scorer.key(UNREACHABLE_FEATURES)
     # Per robot state (by masked-state id: statics never change, so it identifies the state):
     # [(action, child state, cost, action bit, consumer id, fluent pre, static links,
     #   child masked-state id, M_H summary of the child state or None, (consumer id, add mask))]
@@ -282,7 +305,12 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
     root_mid = space.state_id(robot.init)
     # A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id, step info)
     root: _Node = (None, -1, robot.init, 0, 0, 0, 0, root_mid, None)
-    open_list: list[tuple[float, int, _Node]] = [(-math.inf, 0, root)]
+    # The open list holds ints `heap_rank(h) | counter`; `store[counter]` is the node (emptied
+    # when popped, so an expanded leaf can be freed).
+    open_list: list[int] = [heap_rank(math.inf)]
+    store: list[_Node | None] = [root]
+    push_node = store.append
+    counter_mask = (1 << COUNTER_BITS) - 1
     counter = 1
 
     def successors_of(state: int, mid: int) -> list[tuple]:
@@ -306,7 +334,9 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
             if deadline is not None and (nodes & 127) == 0 and time.perf_counter() > deadline:
                 status = "time_limit"
                 break
-            _, _, node = heappop(open_list)
+            c = heappop(open_list) & counter_mask
+            node = store[c]
+            store[c] = None
             nodes += 1
             _, _, state, g, depth, abits, lbits, mid, _ = node
 
@@ -370,7 +400,7 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
                         bit = link_bits.get(key)
                         lb |= bit if bit is not None else link_bit(key)
                 if hs is None:
-                    x = UNREACHABLE_FEATURES
+                    da = dc = ds = 1.0  # UNREACHABLE_FEATURES
                     k = unreachable_key
                 else:
                     ha = hs.actions
@@ -403,27 +433,28 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
                     if short > depth:  # the child's own state s_{k+1} against t_{k+1}
                         d = pair_distance(cmid, hstates[depth])
                         total += d
-                    x = (da, dc, total / n_long)
-                    k = cell_key(x)
+                    ds = total / n_long
+                    # the cell (see _Scorer.key), inline: this runs once per generated node
+                    k = (bisect_left(b0, da), bisect_left(b1, dc), bisect_left(b2, ds)) if cells else (da, dc, ds)
                 child_node = (node, a, child, cg, length, ab, lb, cmid, info)
                 generated += 1
-                h = score_cache.get(k)
-                if h is None:  # scored after the loop, in one batch; its place in the tie order is now
+                push_node(child_node)
+                rank = rank_cache.get(k)
+                if rank is None:  # scored after the loop, in one batch; its place in the tie order is now
                     misses_k.append(k)
-                    misses_x.append(x)
-                    pending.append((k, counter, child_node, x))
+                    misses_x.append((da, dc, ds))
+                    pending.append((k, counter))
                 else:
                     if observe is not None:
-                        observe(_steps_of(robot, child_node), x, h)
-                    heappush(open_list, (-h, counter, child_node))
+                        observe(_steps_of(robot, child_node), (da, dc, ds), score_cache[k])
+                    heappush(open_list, rank | counter)
                 counter += 1
             if misses_k:
                 scorer.fill(misses_k, misses_x)
-                for k, order, child_node, x in pending:
-                    h = score_cache[k]
+                for (k, order), x in zip(pending, misses_x):
                     if observe is not None:
-                        observe(_steps_of(robot, child_node), x, h)
-                    heappush(open_list, (-h, order, child_node))
+                        observe(_steps_of(robot, store[order]), x, score_cache[k])
+                    heappush(open_list, rank_cache[k] | order)
     except OutOfTime:
         status = "time_limit"
 
