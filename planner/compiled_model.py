@@ -24,6 +24,7 @@ Exactness, and why it holds (the test compares against scikit-learn on random fe
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -90,11 +91,26 @@ class CompiledModel:
         return _weighted_median(leaves, self.weights)
 
     def forest_kernel(self, X: np.ndarray) -> np.ndarray:
-        """The forest mean of C-contiguous float64 rows, without `predict`'s checks: for callers
-        that make many small calls (the search), where those checks are a noticeable share."""
-        return _forest_mean(X, self.compact.view(np.float32), self.compact.view(np.int32),
-                            self.compact_value, self.threshold, self.value, self.roots,
-                            self.block_depth, self.compact_shift, self.packed)
+        """The forest mean of C-contiguous float64 rows, without `predict`'s checks."""
+        return _forest_mean(X, *self.forest_arguments())
+
+    def forest_arguments(self) -> tuple:
+        """What `forest_evaluator` passes after the rows; made once per caller, not per call."""
+        return (self.compact.view(np.float32), self.compact.view(np.int32), self.compact_value,
+                self.threshold, self.value, self.roots, self.block_depth, self.compact_shift, self.packed)
+
+    def forest_evaluator(self) -> Callable[[np.ndarray], np.ndarray]:
+        """A function of C-contiguous float64 rows giving the forest mean, with the model's
+        arrays bound once: the search calls it thousands of times with one or two rows, where
+        `predict`'s checks and conversions are a noticeable share of the call."""
+        if self.kind != "forest":
+            raise ModelError(f"a {self.kind} model has no forest evaluator")
+        arguments = self.forest_arguments()
+        kernel = _forest_mean
+
+        def evaluate(X: np.ndarray) -> np.ndarray:
+            return kernel(X, *arguments)
+        return evaluate
 
     def tree_predictions(self, X: np.ndarray) -> np.ndarray:
         """(n, trees) matrix: each tree's prediction for each row (scikit-learn's float32 descent)."""

@@ -22,7 +22,7 @@ the same integer and float operations, in the same order, as `planner.distances.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from heapq import heappop, heappush
 
@@ -230,14 +230,26 @@ def closest(space: FeatureSpace, candidate: PathSummary,
     Evaluated by `_closest_kernel` (compiled): the same integers and the same float operations
     in the same order as `planner.distances`, so the result is bit-for-bit the same.
     """
+    return closest_to(space, expected)(candidate.actions, candidate.links, candidate.states)
+
+
+def closest_to(space: FeatureSpace, expected: ExpectedSet
+               ) -> Callable[[int, int, Sequence[int]], tuple[tuple[float, float, float], int]]:
+    """`closest` as a function of (action bits, link bits, masked-state ids) with the expected
+    set's arrays bound once: the search scores thousands of candidates against one set."""
     e = expected
-    index, da, dc, ds = _closest_kernel(
-        to_words(candidate.actions & e.action_mask, e.action_width), candidate.actions.bit_count(),
-        to_words(candidate.links & e.link_mask, e.link_width), candidate.links.bit_count(),
-        np.asarray(candidate.states, dtype=np.int64), space.state_words,
-        e.action_words, e.action_counts, e.action_of, e.link_words, e.link_counts, e.link_of,
-        e.states, e.lengths, COMPOSITE_TIE_TOLERANCE)
-    return (da, dc, ds), index
+    action_mask, action_width, link_mask, link_width = e.action_mask, e.action_width, e.link_mask, e.link_width
+    tail = (e.action_words, e.action_counts, e.action_of, e.link_words, e.link_counts, e.link_of,
+            e.states, e.lengths, COMPOSITE_TIE_TOLERANCE)
+    kernel = _closest_kernel
+
+    def evaluate(actions: int, links: int, states: Sequence[int]) -> tuple[tuple[float, float, float], int]:
+        index, da, dc, ds = kernel(
+            to_words(actions & action_mask, action_width), actions.bit_count(),
+            to_words(links & link_mask, link_width), links.bit_count(),
+            np.asarray(states, dtype=np.int64), space.state_words, *tail)
+        return (da, dc, ds), index
+    return evaluate
 
 
 _M1 = np.uint64(0x5555555555555555)

@@ -49,11 +49,11 @@ import numpy as np
 from planner.compiled_model import CompiledModel
 from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_key
 from planner.errors import PlannerError
-from planner.incremental import ExpectedSet, FeatureSpace, HumanPaths, OutOfTime, PathSummary, closest
+from planner.incremental import ExpectedSet, FeatureSpace, HumanPaths, OutOfTime, closest_to
 from planner.mapping import IDENTITY, ActionMapping
 from planner.pddl.model import Domain, Problem
 from planner.search.successors import SuccessorGenerator
-from planner.task import Task, iter_bits
+from planner.task import Task
 
 Status = Literal["complete", "node_limit", "time_limit", "solution_limit"]
 
@@ -170,6 +170,7 @@ class _Scorer:
         #: the same cells' `heap_rank`s, what the open list orders by
         self.ranks: dict[tuple, int] = {}
         self.rows = 0
+        self._evaluate = model.forest_evaluator() if model.kind == "forest" else model.predict
 
     def key(self, x: tuple[float, float, float]) -> tuple:
         b = self.bounds
@@ -179,7 +180,7 @@ class _Scorer:
 
     def fill(self, keys: list[tuple], rows: list[tuple[float, float, float]]) -> None:
         """Evaluate the rows whose keys miss the cache, in one batch."""
-        values = self.model.predict(np.asarray(rows, dtype=np.float64))
+        values = self._evaluate(np.asarray(rows, dtype=np.float64))
         self.rows += len(rows)
         for k, v in zip(keys, values.tolist()):
             self.cache[k] = v
@@ -274,6 +275,7 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
     expected = ExpectedSet([space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
                                            goal=True) for plan in problem.expected_plans])
 
+    closest_plan = closest_to(space, expected)
     actions = robot.actions
     cids = space.robot_ids
     gen = SuccessorGenerator(robot)
@@ -357,7 +359,7 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
             if succ is None:
                 succ = successors_of(state, mid)
             if goal_of[mid]:
-                cand = _candidate(problem, scorer, space, expected, node, steps, lbits, abits, mids,
+                cand = _candidate(problem, scorer, space, closest_plan, node, steps, lbits, abits, mids,
                                   nodes, time.perf_counter() - start)
                 candidates.append(cand)
                 if cand.score > best_score:
@@ -497,21 +499,33 @@ def _steps_of(robot: Task, node: _Node) -> tuple[str, ...]:
     return tuple(reversed(out))
 
 
-def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace, expected: ExpectedSet,
+def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace,
+               closest_plan: Callable[[int, int, Sequence[int]], tuple[tuple[float, float, float], int]],
                node: _Node, steps: list[tuple[int, int]], lbits: int, abits: int, mids: list[int],
                nodes: int, seconds: float) -> Candidate:
     """Score a goal prefix as a plan: its links plus those into `goal`, against every E(P_H) plan."""
-    goal_links = 0
+    link_bits, link_bit = space.link_bits, space.link_bit
+    links = lbits
     remaining = problem.robot.goal_pos
-    for pcid, add in steps:  # latest first
+    for pcid, add in steps:  # latest first: each goal atom from its latest producer
         hit = remaining & add
-        for atom in iter_bits(hit):
-            goal_links |= space.link_bit(link_key(pcid, atom, GOAL))
-        remaining &= ~hit
-    for atom in iter_bits(remaining):
-        goal_links |= space.link_bit(link_key(INIT, atom, GOAL))
-    summary = PathSummary(abits, lbits | goal_links, tuple(mids), {})
-    (da, dc, ds), index = closest(space, summary, expected)
+        if hit:
+            remaining ^= hit
+            while hit:
+                low = hit & -hit
+                hit ^= low
+                key = link_key(pcid, low.bit_length() - 1, GOAL)
+                bit = link_bits.get(key)
+                links |= bit if bit is not None else link_bit(key)
+            if not remaining:
+                break
+    while remaining:  # the rest holds since init
+        low = remaining & -remaining
+        remaining ^= low
+        key = link_key(INIT, low.bit_length() - 1, GOAL)
+        bit = link_bits.get(key)
+        links |= bit if bit is not None else link_bit(key)
+    (da, dc, ds), index = closest_plan(abits, links, mids)
     score = scorer.score((da, dc, ds))
     return Candidate(_steps_of(problem.robot, node), node[3], score, Distances(da, dc, ds), index,
                      nodes, seconds)
