@@ -23,8 +23,8 @@ Exactness, and why it holds (the test compares against scikit-learn on random fe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np

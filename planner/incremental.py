@@ -29,11 +29,10 @@ from heapq import heappop, heappush
 import numpy as np
 from numba import njit
 
-from planner.distances import GOAL, INIT, COMPOSITE_TIE_TOLERANCE, Vocabulary, link_key
+from planner.distances import COMPOSITE_TIE_TOLERANCE, GOAL, INIT, Vocabulary, link_key
 from planner.mapping import ActionMapping
 from planner.search.successors import SuccessorGenerator
 from planner.task import Task, iter_bits
-
 
 #: Entries of the state-pair distance cache before it is emptied (about 100 bytes each).
 PAIR_CACHE_LIMIT = 2_000_000

@@ -49,7 +49,13 @@ import numpy as np
 from planner.compiled_model import CompiledModel
 from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_key
 from planner.errors import PlannerError
-from planner.incremental import ExpectedSet, FeatureSpace, HumanPaths, OutOfTime, closest_to
+from planner.incremental import (
+    ExpectedSet,
+    FeatureSpace,
+    HumanPaths,
+    OutOfTime,
+    closest_to,
+)
 from planner.mapping import IDENTITY, ActionMapping
 from planner.pddl.model import Domain, Problem
 from planner.search.successors import SuccessorGenerator
@@ -425,7 +431,7 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
                         short = length
                         n_long = m
                     # dS, summed in step order as planner.distances does (float order matters)
-                    for j in range(short if short < depth else depth):
+                    for j in range(short if short < depth else depth):  # noqa: FURB136 (no call per child)
                         tj = hstates[j]
                         pk = (mids[j] << 32) | tj
                         d = pair_cache.get(pk)
@@ -531,5 +537,15 @@ def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace,
                      nodes, seconds)
 
 
-__all__ = ["Budget", "Candidate", "PlanScore", "ReconcileResult", "SearchInput", "UNREACHABLE_FEATURES",
-           "expected_plans", "prepare", "reconcile", "score_plan"]
+__all__ = [
+    "UNREACHABLE_FEATURES",
+    "Budget",
+    "Candidate",
+    "PlanScore",
+    "ReconcileResult",
+    "SearchInput",
+    "expected_plans",
+    "prepare",
+    "reconcile",
+    "score_plan",
+]
