@@ -10,8 +10,9 @@ Exactness, and why it holds (the test compares against scikit-learn on random fe
 - Trees: scikit-learn casts the input to float32 and sends a sample left iff
   `float32(x[f]) <= threshold` (threshold kept in float64; NaN follows `missing_go_to_left`).
   All trees of a model are laid out in one node array whose leaves point to themselves; a
-  compiled (numba) descent makes the same float32 cast and the same comparison, so leaf indices,
-  hence leaf values, are identical. Compiled, one row through a 100-tree forest costs
+  compiled (numba) descent makes the same float32 cast and the same comparison (the forest
+  kernel compares in float32 against the largest float32 <= threshold, which decides the same),
+  so leaf indices, hence leaf values, are identical. Compiled, one row through a 100-tree forest costs
   microseconds, where a vectorised numpy descent costs a fixed ~20 us per tree level and call.
 - RandomForest: scikit-learn adds the tree predictions into a zero vector in estimator order and
   divides by the tree count; the kernel adds in the same order and divides once, so the floats

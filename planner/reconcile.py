@@ -25,9 +25,10 @@ for it explicitly (`Budget.unlimited()`).
 
 Speed: the learned model is compiled (`planner.compiled_model`, numba kernels) and scores are
 cached per feature cell (trees) or per feature vector (Ridge), the misses of one expansion
-evaluated in one batch; features grow incrementally (`planner.incremental`); successors, their
-fluent-masked states and their M_H paths are cached per robot state; candidates are scored
-against E(P_H) by a compiled kernel. `bench/search.py` measures it.
+evaluated in one batch; open-list entries are single ints (`heap_rank`); features grow
+incrementally (`planner.incremental`); successors, their fluent-masked states and their M_H
+paths are cached per robot state; candidates are scored against E(P_H) by a compiled kernel.
+`bench/search.py` measures it.
 """
 
 from __future__ import annotations
