@@ -5,6 +5,7 @@ The schema exists only through `migrations/`; nothing calls `metadata.create_all
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from alembic import command
@@ -49,27 +50,24 @@ def migration_status(engine: Engine) -> MigrationStatus:
     return MigrationStatus(current=current, head=head_revision())
 
 
-def upgrade(settings: Settings, revision: str = "head") -> MigrationStatus:
-    """Bring the database at `settings.database_url` to `revision`; returns the new status."""
+def _run(settings: Settings, step: Callable[[Config, str], None], revision: str) -> MigrationStatus:
+    """Run one Alembic command on our own engine (so SQLite pragmas apply), in one transaction."""
     engine = make_engine(settings)
     try:
         config = alembic_config()
         with engine.begin() as conn:
             config.attributes["connection"] = conn
-            command.upgrade(config, revision)
+            step(config, revision)
         return migration_status(engine)
     finally:
         engine.dispose()
+
+
+def upgrade(settings: Settings, revision: str = "head") -> MigrationStatus:
+    """Bring the database at `settings.database_url` to `revision`; returns the new status."""
+    return _run(settings, command.upgrade, revision)
 
 
 def downgrade(settings: Settings, revision: str) -> MigrationStatus:
     """Take the database back to `revision` ("base" drops every table the migrations made)."""
-    engine = make_engine(settings)
-    try:
-        config = alembic_config()
-        with engine.begin() as conn:
-            config.attributes["connection"] = conn
-            command.downgrade(config, revision)
-        return migration_status(engine)
-    finally:
-        engine.dispose()
+    return _run(settings, command.downgrade, revision)
