@@ -89,14 +89,20 @@ class Budget:
 
 
 @dataclass(frozen=True, slots=True)
-class Candidate:
-    """One plan found: its steps (M_R names), cost, predicted score and features against E(P_H)."""
+class PlanScore:
+    """A given plan's features against E(P_H) and its predicted score (e.g. the optimal M_R plan)."""
 
     plan: tuple[str, ...]
     cost: int
     score: float
     distances: Distances
     expected_index: int
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate(PlanScore):
+    """One plan the search found: a `PlanScore` plus when it was found (nodes expanded, seconds)."""
+
     nodes: int
     seconds: float
 
@@ -473,17 +479,6 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
         nodes=nodes, generated=generated, evaluations=generated, model_rows=scorer.rows,
         seconds=time.perf_counter() - start, max_cost=max_cost,
         expected_count=len(expected), expected_complete=problem.expected_complete)
-
-
-@dataclass(frozen=True, slots=True)
-class PlanScore:
-    """A given plan's features against E(P_H) and its predicted score (e.g. the optimal M_R plan)."""
-
-    plan: tuple[str, ...]
-    cost: int
-    score: float
-    distances: Distances
-    expected_index: int
 
 
 def score_plan(problem: SearchInput, steps: Sequence[str]) -> PlanScore:
