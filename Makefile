@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: run test install browser bench clean
+.PHONY: run test install browser axe bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,12 +20,19 @@ install: $(STAMP)
 browser:
 	@command -v chromium >/dev/null || { $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium; }
 
+# axe-core (npm registry, version pinned) audits every page in the browser tests for WCAG 2 A/AA.
+AXE := $(VENV)/npm/node_modules/axe-core/axe.min.js
+$(AXE):
+	npm install --silent --no-save --no-package-lock --no-audit --no-fund --prefix $(VENV)/npm axe-core@4.10.3
+
+axe: $(AXE)
+
 run: $(STAMP)
 	$(BIN)/explicable db upgrade
 	$(BIN)/explicable study import --if-empty studies/car studies/delivery
 	$(BIN)/explicable serve
 
-test: $(STAMP) browser
+test: $(STAMP) browser $(AXE)
 	$(BIN)/pytest
 
 bench: $(STAMP)

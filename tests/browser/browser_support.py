@@ -26,6 +26,9 @@ CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 BIN = Path(sys.executable).parent
+# axe-core from the npm registry, installed by `make axe` (part of `make test`) under .venv/npm.
+AXE_JS = REPO / ".venv" / "npm" / "node_modules" / "axe-core" / "axe.min.js"
+AXE_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa"]
 
 
 def free_port() -> int:
@@ -95,3 +98,19 @@ def open_browser(driver: object, **context_options: object) -> Iterator[object]:
             yield context
         finally:
             context.close()
+
+
+def audit(page: object, what: str) -> None:
+    """Fail with every WCAG 2 A/AA violation axe-core finds on the page as it is now.
+
+    The script is evaluated through the DevTools protocol, which the site's Content-Security-Policy
+    does not govern, so the audit needs no exception in the policy.
+    """
+    if not AXE_JS.is_file():
+        raise AssertionError(f"{AXE_JS} is missing: run `make axe` (part of `make test`)")
+    page.evaluate(AXE_JS.read_text(encoding="utf-8"))  # type: ignore[attr-defined]
+    violations = page.evaluate(  # type: ignore[attr-defined]
+        """async (tags) => (await axe.run(document, {runOnly: {type: "tag", values: tags}})).violations
+               .map(v => `${v.id} (${v.impact}): ${v.help}; at ${v.nodes.map(n => n.target.join(" ")).join(", ")}`)""",
+        AXE_TAGS)
+    assert not violations, f"axe-core WCAG 2 A/AA violations on {what} ({page.url}):\n" + "\n".join(violations)  # type: ignore[attr-defined]

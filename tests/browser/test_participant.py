@@ -13,7 +13,7 @@ import re
 from collections import Counter
 
 import pytest
-from browser_support import ARTIFACTS, REPO, LiveServer, open_browser
+from browser_support import ARTIFACTS, REPO, LiveServer, audit, open_browser
 from sqlalchemy import create_engine, select
 from sqlalchemy.orm import Session
 
@@ -26,11 +26,20 @@ def db(server: LiveServer) -> Session:
     return Session(create_engine(server.database_url))
 
 
-def consent_and_start(page, server: LiveServer, slug: str, pid: str) -> None:  # type: ignore[no-untyped-def]
+def consent_and_start(page, server: LiveServer, slug: str, pid: str, *,  # type: ignore[no-untyped-def]
+                      check_access: bool = False) -> None:
+    """Open the study link, consent, start; with `check_access`, audit each page on the way."""
     page.goto(f"{server.url}/s/{slug}?PROLIFIC_PID={pid}&STUDY_ID=s1&SESSION_ID=x1")
+    if check_access:
+        audit(page, f"the {slug} consent page")
     page.get_by_role("button", name="I consent, continue").click()
+    page.wait_for_url(re.compile(r"/instructions$"))
+    if check_access:
+        audit(page, f"the {slug} instructions page")
     page.get_by_role("button", name="Start labelling").click()
     page.wait_for_url(re.compile(r"/plans/\d+$"))
+    if check_access:
+        audit(page, f"a {slug} plan page before any step is shown")
 
 
 def step_count(page) -> int:  # type: ignore[no-untyped-def]
@@ -65,7 +74,9 @@ def test_whole_car_study_is_stored(server: LiveServer, browser) -> None:  # type
     page = browser.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
-    consent_and_start(page, server, "car", "walker-one")
+    page.goto(server.url)
+    audit(page, "the landing page")
+    consent_and_start(page, server, "car", "walker-one", check_access=True)
     given: dict[str, list[int]] = {}
     plans_seen = 0
     while re.search(r"/plans/\d+$", page.url):
@@ -74,16 +85,20 @@ def test_whole_car_study_is_stored(server: LiveServer, browser) -> None:  # type
         assert page.locator("#submit-plan").is_disabled()
         given[assignment_id] = label_plan(page, pattern="eei" if plans_seen % 2 else "ie",
                                           screenshot="car-plan.png" if plans_seen == 1 else None)
+        if plans_seen == 1:
+            audit(page, "a car plan page with every step labelled")
         with page.expect_navigation():
             page.locator("#submit-plan").click()
     assert plans_seen == 8
     assert page.url.endswith("/questionnaire")
+    audit(page, "the questionnaire")
     questions = page.locator("fieldset.question")
     question_count = questions.count()
     for i in range(question_count):
         questions.nth(i).locator("input[type=radio]").nth(i % 2).check()
     page.get_by_role("button", name="Submit answers").click()
     page.wait_for_url(re.compile(r"/done$"))
+    audit(page, "the completion page")
     code = page.locator("#completion-code").inner_text().strip()
     assert code and not errors, errors
     with db(server) as s:
@@ -157,8 +172,9 @@ def test_delivery_plan_page_screenshot(server: LiveServer, browser) -> None:  # 
     page = browser.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
-    consent_and_start(page, server, "delivery", "delivery-shot")
+    consent_and_start(page, server, "delivery", "delivery-shot", check_access=True)
     label_plan(page, screenshot="delivery-plan.png")
+    audit(page, "a delivery plan page with every step labelled")
     assert (ARTIFACTS / "delivery-plan.png").stat().st_size > 10_000
     assert not errors, errors
 
