@@ -42,9 +42,11 @@ def main() -> None:
     sys.exit(code if isinstance(code, int) else 0)
 
 
-# Command modules register themselves on import (one line each).
+# One module per noun (or verb of the planning core); each registers its commands on import.
+# The order here is the order of `explicable --help`.
 from app.cli import study as _study  # noqa: E402,F401
 from app.cli import distance as _distance  # noqa: E402,F401
+from app.cli import db as _db  # noqa: E402,F401
 from app.cli import serve as _serve  # noqa: E402,F401
 from app.cli import planning as _planning  # noqa: E402,F401
 from app.cli import search as _search  # noqa: E402,F401

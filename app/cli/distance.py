@@ -15,6 +15,7 @@ import typer
 
 from app.cli import cli
 from app.cli.errors import EXIT_NEGATIVE, EXIT_TIMEOUT, fail, print_json, reports_planner_errors, warn
+from app.cli.options import JsonOption
 
 
 @cli.command("distance")
@@ -32,7 +33,7 @@ def distance_command(
                         "literal adjacent-steps variant).")] = "nguyen",
     time_limit: Annotated[float | None, typer.Option(
         "--time-limit", min=0.0, help="Seconds allowed for enumerating E(P_H).")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    json_output: JsonOption = False,
 ) -> None:
     """Print dA, dC, dS, the composite and the distance-minimizing expected plan."""
     from planner.distances import LinkMode, best_expected, trace
@@ -83,7 +84,7 @@ def distance_command(
         "robot_cost": robot_run.cost,
         "links": mode.value,
     }
-    if as_json:
+    if json_output:
         print_json(out)
         return
     typer.echo(f"dA {d.action:.6f}\ndC {d.causal_link:.6f}\ndS {d.state_sequence:.6f}")

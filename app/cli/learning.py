@@ -15,6 +15,7 @@ import typer
 
 from app.cli import cli
 from app.cli.errors import EXIT_NEGATIVE, EXIT_TIMEOUT, fail, one_line, print_json, reports_planner_errors
+from app.cli.options import JsonOption
 
 if TYPE_CHECKING:
     from planner.pddl.model import Domain
@@ -79,7 +80,7 @@ def features_command(
                                                                "problem.")] = 1000,
     time_limit: Annotated[float | None, typer.Option(
         "--time-limit", min=0.0, help="Seconds allowed per problem for enumerating E(P_H).")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    json_output: JsonOption = False,
 ) -> None:
     """Compute (dA, dC, dS) and the score of every labelled (plan, participant) pair."""
     from planner.distances import NoExpectedPlanError
@@ -113,7 +114,7 @@ def features_command(
     if incomplete:
         typer.echo(one_line(f"warning: E(P_H) was cut at --limit {limit} (or by time) on "
                             f"{', '.join(incomplete)}"), err=True)
-    if as_json:
+    if json_output:
         print_json({"output": str(output), "rows": len(rows), "plans": summary,
                     "problems": len({r.problem for r in rows}), "human_model_hash": digest,
                     "features_version": rows[0].features_version if rows else None,
@@ -138,7 +139,7 @@ def train_command(
     seed: Annotated[int, typer.Option("--seed", help="random_state of every estimator.")] = 0,
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Parallel grid-search fits.")] = 1,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing MODEL folder.")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    json_output: JsonOption = False,
 ) -> None:
     """Compare Ridge, AdaBoost, DecisionTree and RandomForest; keep the best held-out R^2."""
     from planner.features import read_features
@@ -163,7 +164,7 @@ def train_command(
     if table.human_model_hash is None:
         typer.echo(f"warning: {features} names no M_H (no human_model_hash column): the model will be "
                    "used with any M_H, with a warning", err=True)
-    if as_json:
+    if json_output:
         print_json({
             "chosen": report.chosen,
             "scores": {s.algorithm: {"fit_r2": s.fit_r2, "heldout_r2": s.heldout_r2,
@@ -203,7 +204,7 @@ def simulate_labels_command(
     reference_answers: Annotated[bool, typer.Option("--reference-answers", help=_REFERENCE_HELP)] = False,
     limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
                                                                "problem.")] = 1000,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    json_output: JsonOption = False,
 ) -> None:
     """Write LABELS.csv from simulated participants (seeded, reproducible; see planner/synthetic.py)."""
     from planner.distances import NoExpectedPlanError
@@ -230,7 +231,7 @@ def simulate_labels_command(
     write_labels(rows, output)
     plans = len({r.plan_id for r in rows})
     explicable = sum(r.label for r in rows)
-    if as_json:
+    if json_output:
         print_json({"output": str(output), "rows": len(rows), "plans": plans, "participants": participants,
                     "seed": seed, "noise": noise, "split": split, "criterion": criterion,
                     "explicable_fraction": explicable / len(rows)})

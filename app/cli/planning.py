@@ -24,6 +24,7 @@ from app.cli.errors import (
     print_json,
     reports_planner_errors,
 )
+from app.cli.options import JsonOption
 
 if TYPE_CHECKING:
     from planner.task import Task
@@ -42,7 +43,6 @@ class HeuristicChoice(str, Enum):
 
 DomainArg = Annotated[Path, typer.Argument(help="PDDL domain file.", show_default=False)]
 ProblemArg = Annotated[Path, typer.Argument(help="PDDL problem file.", show_default=False)]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Machine-readable output on stdout.")]
 
 _EXIT_OF_STATUS = {"solved": EXIT_OK, "unsolvable": EXIT_NEGATIVE, "unsolved": EXIT_NEGATIVE,
                    "timeout": EXIT_TIMEOUT, "limit": EXIT_TIMEOUT}
@@ -62,7 +62,7 @@ def load_task(domain: Path, problem: Path) -> Task:
 def validate_command(domain: DomainArg, problem: ProblemArg,
                      plan: Annotated[Path, typer.Argument(help="Plan file, one '(action arg ...)' per line.",
                                                           show_default=False)],
-                     json_output: JsonOpt = False) -> None:
+                     json_output: JsonOption = False) -> None:
     """Run PLAN from the initial state: the first failing step and atom, whether the goal holds
     at the end, and the plan's cost. Exit 0 when valid, 1 when not."""
     from planner.plans import read_plan
@@ -115,7 +115,7 @@ def plan_command(
     search: Annotated[str | None, typer.Option("--search", help="Fast Downward search, e.g. 'astar(blind())' "
                                                "(default: astar(lmcut()), i.e. --alias seq-opt-lmcut).",
                                                show_default=False)] = None,
-    json_output: JsonOpt = False,
+    json_output: JsonOption = False,
 ) -> None:
     """A cost-optimal plan (or all of them). Exit 0 solved, 1 proven unsolvable, 3 out of time."""
     from planner.plans import format_plan

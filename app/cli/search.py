@@ -25,6 +25,7 @@ import typer
 
 from app.cli import cli
 from app.cli.errors import EXIT_NEGATIVE, EXIT_OK, EXIT_TIMEOUT, fail, one_line, reports_planner_errors, warn
+from app.cli.options import JsonOption
 
 if TYPE_CHECKING:
     from planner.reconcile import Candidate, PlanScore
@@ -65,9 +66,11 @@ def search_command(
     allow_model_mismatch: Annotated[bool, typer.Option(
         "--allow-model-mismatch", help="Use a model trained against another M_H (a warning says so).")] = False,
     no_optimal: Annotated[bool, typer.Option("--no-optimal", help="Skip the Fast Downward comparison plan.")] = False,
-    json_output: Annotated[bool, typer.Option("--json", help="JSON lines on stdout.")] = False,
+    json_output: JsonOption = False,
 ) -> None:
-    """Reconciliation search: every loopless M_R plan of cost <= C, most explicable first."""
+    """Reconciliation search: every loopless M_R plan of cost <= C, most explicable first.
+
+    With --json: JSON lines, one per improvement, then the final one (see the module docstring)."""
     from planner.learning import FEATURE_COLUMNS, check_human_model, load_model
     from planner.mapping import resolve_mapping
     from planner.pddl import load_domain, load_problem

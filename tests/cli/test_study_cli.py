@@ -1,4 +1,5 @@
-"""`explicable study check` (app/cli/study.py): table, JSON keys, exit statuses."""
+"""`explicable study check|import|phase|export` (app/cli/study.py): check's table, JSON keys and exit
+statuses; import's versions and all-or-nothing; phase and export against a database."""
 
 from __future__ import annotations
 
@@ -8,9 +9,13 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_support import CAR, DELIVERY, counts, run
+from sqlalchemy import create_engine, select
+from sqlalchemy.orm import Session
 from typer.testing import CliRunner
 
 from app.cli import cli
+from app.models import Study
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
 KEYS = ["problem", "split", "robot_cost", "human_cost", "expected_plans", "optimal_is_expected", "plans_checked"]
@@ -93,3 +98,66 @@ def test_missing_study_folder_is_exit_2(runner: CliRunner, tmp_path: Path) -> No
     result = runner.invoke(cli, ["study", "check", str(tmp_path / "none")])
     assert result.exit_code == 2
     assert "not a study folder" in result.stderr
+
+
+def test_study_import_creates_then_leaves_unchanged_then_skips(env: dict[str, str]) -> None:
+    run(env, "db", "upgrade")
+    code, out, err = run(env, "study", "import", CAR, DELIVERY, "--json")
+    assert code == 0, err
+    results = json.loads(out)
+    assert [(r["slug"], r["status"], r["version"]) for r in results] == [("car", "created", 1), ("delivery", "created", 1)]
+    first = counts(env)
+    assert first["studies"] == 2 and first["plans"] == results[0]["plans"] + results[1]["plans"]
+    code, out, _ = run(env, "study", "import", CAR, "--json")
+    assert code == 0 and json.loads(out)[0]["status"] == "unchanged"
+    code, out, _ = run(env, "study", "import", "--if-empty", CAR, DELIVERY, "--json")
+    assert code == 0 and {r["status"] for r in json.loads(out)} == {"skipped"}
+    assert counts(env) == first
+
+
+def test_changed_package_becomes_a_new_version(env: dict[str, str], car_copy: Path) -> None:
+    assert run(env, "study", "import", str(car_copy))[0] == 0
+    toml = car_copy / "study.toml"
+    toml.write_text(toml.read_text().replace('name = "Autonomous car"', 'name = "Autonomous car (v2)"'))
+    code, out, _ = run(env, "study", "import", str(car_copy), "--json")
+    assert code == 0 and json.loads(out)[0]["status"] == "updated" and json.loads(out)[0]["version"] == 2
+    assert counts(env)["study_versions"] == 2
+
+
+def test_bad_package_imports_nothing(env: dict[str, str], car_copy: Path, tmp_path: Path) -> None:
+    (car_copy / "robot.pddl").write_text("(define (domain car) (:action oops")
+    code, out, err = run(env, "study", "import", CAR, str(car_copy))
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "robot.pddl" in err
+    assert counts(env)["studies"] == 0
+    code, _, err = run(env, "study", "import", str(tmp_path / "missing"))
+    assert code == 2 and "not a study folder" in err
+
+
+def test_import_into_unmigrated_database_is_one_line(env: dict[str, str]) -> None:
+    code, _, err = run(env, "study", "import", CAR)
+    assert code == 2 and "explicable db upgrade" in err and len(err.strip().splitlines()) == 1
+
+
+def test_study_phase_switches_new_participants_to_test_plans(env: dict[str, str]) -> None:
+    run(env, "db", "upgrade")
+    run(env, "study", "import", CAR)
+    code, out, _ = run(env, "study", "phase", "car", "test", "--json")
+    assert code == 0 and json.loads(out) == {"slug": "car", "phase": "test"}
+    engine = create_engine(env["DATABASE_URL"])
+    with Session(engine) as s:
+        assert s.scalar(select(Study.current_phase)) == "test"
+    engine.dispose()
+    assert run(env, "study", "phase", "car", "later")[0] == 2
+    assert run(env, "study", "phase", "nope", "test")[0] == 2
+
+
+def test_study_export_writes_labels_and_answers(env: dict[str, str], tmp_path: Path) -> None:
+    run(env, "db", "upgrade")
+    run(env, "study", "import", CAR)
+    out, answers = tmp_path / "LABELS.csv", tmp_path / "ANSWERS.csv"
+    code, stdout, _ = run(env, "study", "export", "car", "-o", str(out), "--answers", str(answers), "--json")
+    assert code == 0 and json.loads(stdout)["label_rows"] == 0
+    assert out.read_text().startswith("problem,plan_id,participant,step,action,label,")
+    assert answers.read_text().startswith("participant,question,answer")
+    assert run(env, "study", "export", "nope", "-o", str(out))[0] == 2
