@@ -7,84 +7,30 @@ The fixtures built on these live in conftest.py.
 
 from __future__ import annotations
 
-import os
-import socket
-import subprocess
-import sys
 import tempfile
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
-import httpx
+from app.pilot.server import LocalServer, local_server
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "tests" / "artifacts"
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-BIN = Path(sys.executable).parent
 # axe-core from the npm registry, installed by `make axe` (part of `make test`) under .venv/npm.
 AXE_JS = REPO / ".venv" / "npm" / "node_modules" / "axe-core" / "axe.min.js"
 AXE_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa"]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@dataclass(frozen=True)
-class LiveServer:
-    url: str
-    database_url: str
-    env: dict[str, str]
-
-
-def _cli(env: dict[str, str], *args: str) -> None:
-    result = subprocess.run([str(BIN / "explicable"), *args], env=env, cwd=REPO, capture_output=True, text=True,
-                            timeout=600)
-    assert result.returncode == 0, f"explicable {' '.join(args)} failed: {result.stderr}"
-
-
 @contextmanager
-def live_server(folder: Path, studies: tuple[str, ...] = ("studies/car", "studies/delivery")) -> Iterator[LiveServer]:
-    """Migrate a fresh SQLite file, import `studies`, and serve it with uvicorn until the block ends."""
-    database_url = f"sqlite:///{folder / 'explicable.db'}"
-    env = {**os.environ, "DATABASE_URL": database_url, "ENVIRONMENT": "test",
-           "SECRET_KEY": "browser-tests-" + "s" * 40}
-    _cli(env, "db", "upgrade")
-    present = tuple(s for s in studies if (REPO / s / "study.toml").is_file())
-    if present:
-        _cli(env, "study", "import", *present)
-    port = free_port()
-    log = open(folder / "uvicorn.log", "w")
-    server = subprocess.Popen([str(BIN / "explicable"), "serve", "--host", "127.0.0.1", "--port", str(port)],
-                              env=env, cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                if httpx.get(f"{url}/healthz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if server.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"server did not start: {(folder / 'uvicorn.log').read_text()}")
-            time.sleep(0.1)
-        yield LiveServer(url, database_url, env)
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
-        log.close()
+def live_server(folder: Path, studies: tuple[str, ...] = ("studies/car", "studies/delivery")) -> Iterator[LocalServer]:
+    """A real server on a fresh SQLite file holding `studies` (those present), until the block ends."""
+    present = [REPO / s for s in studies if (REPO / s / "study.toml").is_file()]
+    with local_server(folder, studies=present, cwd=REPO,
+                      env={"SECRET_KEY": "browser-tests-" + "s" * 40}) as live:
+        yield live
 
 
 @contextmanager

@@ -13,7 +13,7 @@ import re
 from collections import Counter
 
 import pytest
-from browser_support import ARTIFACTS, REPO, LiveServer, audit, open_browser
+from browser_support import ARTIFACTS, REPO, LocalServer, audit, open_browser
 from sqlalchemy import create_engine, select
 from sqlalchemy.orm import Session
 
@@ -22,11 +22,11 @@ from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAn
 pytestmark = pytest.mark.browser
 
 
-def db(server: LiveServer) -> Session:
+def db(server: LocalServer) -> Session:
     return Session(create_engine(server.database_url))
 
 
-def consent_and_start(page, server: LiveServer, slug: str, pid: str, *,  # type: ignore[no-untyped-def]
+def consent_and_start(page, server: LocalServer, slug: str, pid: str, *,  # type: ignore[no-untyped-def]
                       check_access: bool = False) -> None:
     """Open the study link, consent, start; with `check_access`, audit each page on the way."""
     page.goto(f"{server.url}/s/{slug}?PROLIFIC_PID={pid}&STUDY_ID=s1&SESSION_ID=x1")
@@ -70,7 +70,7 @@ def label_plan(page, *, pattern: str = "ei", screenshot: str | None = None) -> l
     return values
 
 
-def test_whole_car_study_is_stored(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_whole_car_study_is_stored(server: LocalServer, browser) -> None:  # type: ignore[no-untyped-def]
     page = browser.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
@@ -120,7 +120,7 @@ def test_whole_car_study_is_stored(server: LiveServer, browser) -> None:  # type
     assert page.url.endswith("/done")
 
 
-def test_reload_mid_plan_keeps_ticked_labels(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_reload_mid_plan_keeps_ticked_labels(server: LocalServer, browser) -> None:  # type: ignore[no-untyped-def]
     page = browser.new_page()
     consent_and_start(page, server, "car", "reloader")
     page.locator("body").click(position={"x": 5, "y": 5})
@@ -142,7 +142,7 @@ def test_reload_mid_plan_keeps_ticked_labels(server: LiveServer, browser) -> Non
     assert tab.url == url and tab.locator("input[name=label-2][value='0']").is_checked()
 
 
-def test_two_browsers_arriving_at_once_get_balanced_plans(server: LiveServer, playwright_driver) -> None:  # type: ignore[no-untyped-def]
+def test_two_browsers_arriving_at_once_get_balanced_plans(server: LocalServer, playwright_driver) -> None:  # type: ignore[no-untyped-def]
     with open_browser(playwright_driver) as first, open_browser(playwright_driver) as second:
         pages = []
         for context, pid in ((first, "twin-a"), (second, "twin-b")):
@@ -167,7 +167,7 @@ def test_two_browsers_arriving_at_once_get_balanced_plans(server: LiveServer, pl
         assert max(held.values()) <= 4
 
 
-def test_delivery_plan_page_screenshot(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_delivery_plan_page_screenshot(server: LocalServer, browser) -> None:  # type: ignore[no-untyped-def]
     assert (REPO / "studies" / "delivery" / "study.toml").is_file(), "studies/delivery is not there yet"
     page = browser.new_page()
     errors: list[str] = []
@@ -179,7 +179,7 @@ def test_delivery_plan_page_screenshot(server: LiveServer, browser) -> None:  # 
     assert not errors, errors
 
 
-def test_label_saved_after_the_connection_comes_back(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_label_saved_after_the_connection_comes_back(server: LocalServer, browser) -> None:  # type: ignore[no-untyped-def]
     page = browser.new_page()
     consent_and_start(page, server, "car", "offline")
     page.locator("body").click(position={"x": 5, "y": 5})
