@@ -1,0 +1,31 @@
+"""Many simulated participants taking part at once, as a study's launch looks to the server."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+from app.pilot.browser import FormBrowser
+from app.pilot.participant import Outcome, take_part
+from planner.pddl.model import Problem
+from planner.simulated_participants import SimulatedParticipant
+
+__all__ = ["run_crowd"]
+
+
+def run_crowd(url: str, *, slug: str, people: Sequence[SimulatedParticipant], problems: Sequence[Problem],
+              pid_prefix: str, dwell: tuple[float, float] = (0.0, 0.0), concurrency: int = 8,
+              on_done: Callable[[Outcome], None] | None = None) -> list[Outcome]:
+    """Every participant walks the study at `url` on its own connection, `concurrency` at a time;
+    the outcomes in participant order. The first participant error stops the crowd with it."""
+
+    def one(who: SimulatedParticipant) -> Outcome:
+        with FormBrowser.connect(url) as browser:
+            outcome = take_part(browser, slug=slug, who=who, problems=problems,
+                                pid=f"{pid_prefix}-{who.number:03d}", dwell=dwell)
+        if on_done is not None:
+            on_done(outcome)
+        return outcome
+
+    with ThreadPoolExecutor(max_workers=max(1, concurrency)) as pool:
+        return list(pool.map(one, people))
