@@ -113,6 +113,8 @@ class StudyVersion(Base):
     mapping_text: Mapped[str] = mapped_column(Text)
     questionnaire_text: Mapped[str] = mapped_column(Text)
     questionnaire: Mapped[list[Any]]
+    # The study.toml [train] / [test] texts: phase -> "consent" | "instructions" -> text.
+    phase_texts: Mapped[dict[str, Any]] = mapped_column(default=dict, server_default="{}")
     source_path: Mapped[str] = mapped_column(Text)
     imported_at: Mapped[datetime] = mapped_column(default=utcnow)
 

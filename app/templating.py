@@ -8,6 +8,7 @@ idea, in a few lines).
 from __future__ import annotations
 
 import hashlib
+import re
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -34,19 +35,34 @@ def environment() -> Environment:
 
 
 def paragraphs(text: str | None) -> Markup:
-    """Plain study text (consent, instructions) as HTML paragraphs; single newlines become
-    line breaks, and lines starting with "- " become a list."""
-    blocks = []
-    for block in (text or "").strip().split("\n\n"):
-        lines = [line.rstrip() for line in block.strip().splitlines() if line.strip()]
-        if not lines:
-            continue
-        if all(line.lstrip().startswith(("- ", "* ")) for line in lines):
-            items = "".join(f"<li>{escape(line.lstrip()[2:])}</li>" for line in lines)
-            blocks.append(f"<ul>{items}</ul>")
-        else:
-            blocks.append("<p>" + "<br>".join(str(escape(line)) for line in lines) + "</p>")
-    return Markup("\n".join(blocks))
+    """Plain study text (description, consent, instructions) as HTML, the way a researcher wrote
+    it in study.toml: a blank line separates paragraphs; a single newline is only where the TOML
+    line wrapped, so it joins the lines (as in Markdown); lines starting with "- " or "* " are list
+    items (an indented line continues the item above). Everything is escaped: the text never
+    becomes markup."""
+    html: list[str] = []
+    for block in re.split(r"\n[ \t]*\n", (text or "").strip()):
+        runs: list[tuple[bool, list[str]]] = []   # (is a list, its items or its lines)
+        for raw in block.splitlines():
+            line = raw.strip()
+            if not line:
+                continue
+            if line.startswith(("- ", "* ")):
+                if not runs or not runs[-1][0]:
+                    runs.append((True, []))
+                runs[-1][1].append(line[2:].strip())
+            elif runs and runs[-1][0] and raw[:1].isspace():
+                runs[-1][1][-1] += " " + line
+            elif runs and not runs[-1][0]:
+                runs[-1][1].append(line)
+            else:
+                runs.append((False, [line]))
+        for is_list, parts in runs:
+            if is_list:
+                html.append("<ul>" + "".join(f"<li>{escape(item)}</li>" for item in parts) + "</ul>")
+            else:
+                html.append(f"<p>{escape(' '.join(parts))}</p>")
+    return Markup("\n".join(html))
 
 
 @lru_cache(maxsize=256)

@@ -2,7 +2,8 @@
 
 Layout (documented for researchers in README.md, "Study packages"):
 
-    study.toml           name, description, instructions, consent, threshold, [settings]
+    study.toml           name, description, instructions, consent, threshold, [settings],
+                         and per phase [train]/[test] texts and [settings.train]/[settings.test]
     robot.pddl           M_R, the robot's own model
     human.pddl           M_H as the domain modeller wrote it before the questionnaire
     mapping.toml         M_H action schema -> M_R schema(s)            (optional: identity)
@@ -19,6 +20,7 @@ every shipped plan is a valid M_R plan of its problem. Faults raise `StudyError`
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -37,8 +39,9 @@ from planner.plans import parse_plan
 from planner.validate import validate
 
 __all__ = [
-    "AnswerOption", "CandidatePlan", "Edit", "EditOp", "Question", "RENDERERS", "SPLITS", "Study",
-    "StudyProblem", "StudySettings", "human_model", "load_study", "reference_human",
+    "AnswerOption", "CandidatePlan", "Edit", "EditOp", "PHASE_SETTING_KEYS", "PHASE_TEXT_KEYS", "PhaseSettings",
+    "Question", "RENDERERS", "SPLITS", "Study", "StudyProblem", "StudySettings", "human_model", "load_study",
+    "phase_settings", "reference_human",
 ]
 
 SPLITS = ("train", "test")
@@ -84,6 +87,22 @@ class CandidatePlan:
     text: str
 
 
+# The settings a phase may set for itself in [settings.train] / [settings.test].
+PHASE_SETTING_KEYS = ("plans_per_participant", "participants_per_plan", "lease_minutes")
+# The texts a phase may replace in [train] / [test]: the test phase has no questionnaire, so its
+# consent and instructions must not promise one.
+PHASE_TEXT_KEYS = ("consent", "instructions")
+
+
+@dataclass(frozen=True)
+class PhaseSettings:
+    """How one phase assigns plans: [settings] with that phase's own table over it."""
+
+    plans_per_participant: int
+    participants_per_plan: int
+    lease_minutes: int
+
+
 @dataclass(frozen=True)
 class StudySettings:
     plans_per_participant: int = 8
@@ -92,6 +111,25 @@ class StudySettings:
     completion_code: str | None = None
     redirect_url: str | None = None
     renderer: str = "generic"   # "car", "delivery" or "generic": which SVG renderer draws plans
+    # [settings.train] / [settings.test] as written: phase -> key -> value (only keys given there).
+    phases: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
+
+    def phase(self, name: str) -> PhaseSettings:
+        """The settings participants of phase `name` ("train" or "test") are assigned by."""
+        return phase_settings(dataclasses.asdict(self), name)
+
+
+def phase_settings(settings: Mapping[str, Any], phase: str) -> PhaseSettings:
+    """Phase `phase`'s settings from a settings mapping as `dataclasses.asdict(StudySettings)`
+    stores it (the web platform keeps that JSON with each study version): the phase's own value
+    of each key, else the study-wide one, else the default. Mappings stored before per-phase
+    settings existed have no "phases" and read as the study-wide values."""
+    if phase not in SPLITS:
+        raise StudyError(f"unknown phase {phase!r} (expected one of {', '.join(SPLITS)})")
+    own = (settings.get("phases") or {}).get(phase) or {}
+    defaults = StudySettings()
+    return PhaseSettings(**{key: int(own.get(key, settings.get(key, getattr(defaults, key))))
+                            for key in PHASE_SETTING_KEYS})
 
 
 @dataclass(frozen=True)
@@ -116,6 +154,13 @@ class Study:
     plans: tuple[CandidatePlan, ...]
     # Published answer counts (questionnaire.toml `reference_tally`): question id -> option -> n.
     reference_tally: Mapping[str, Mapping[str, int]] = field(default_factory=lambda: MappingProxyType({}))
+    # [train] / [test] texts as written: phase -> "consent" | "instructions" -> text.
+    phase_texts: Mapping[str, Mapping[str, str]] = field(default_factory=lambda: MappingProxyType({}))
+
+    def text_for(self, key: Literal["consent", "instructions"], phase: str) -> str:
+        """The consent or instructions participants of `phase` read: the phase's own, else the
+        study-wide text."""
+        return self.phase_texts.get(phase, {}).get(key) or getattr(self, key)
 
     def problem(self, name: str) -> StudyProblem:
         for p in self.problems:
@@ -127,9 +172,9 @@ class Study:
         return tuple(p for p in self.plans if p.problem == problem)
 
 
-STUDY_KEYS = {"name", "description", "instructions", "consent", "threshold", "settings"}
+STUDY_KEYS = {"name", "description", "instructions", "consent", "threshold", "settings", *SPLITS}
 SETTINGS_KEYS = {"plans_per_participant", "participants_per_plan", "lease_minutes", "completion_code",
-                 "redirect_url", "renderer"}
+                 "redirect_url", "renderer", *SPLITS}
 QUESTION_KEYS = {"id", "text", "kind", "options", "reference_tally"}
 OPTION_KEYS = {"value", "label", "edits"}
 EDIT_KEYS = {"op", "action", "literal", "cost", "pddl"}
@@ -150,6 +195,7 @@ def load_study(path: str | Path) -> Study:
     except StudyError as exc:
         raise StudyError(f"{meta_path}: {exc}") from None
     settings = _settings(meta.get("settings", {}), meta_path)
+    phase_texts = _phase_texts(meta, meta_path)
 
     robot_text, robot = _domain(root / "robot.pddl")
     human_text, human = _domain(root / "human.pddl")
@@ -178,6 +224,7 @@ def load_study(path: str | Path) -> Study:
         mapping=mapping, mapping_text=mapping_text, problems=problems,
         questionnaire=questions, questionnaire_text=q_text, plans=plans,
         reference_tally=MappingProxyType({k: MappingProxyType(v) for k, v in reference.items()}),
+        phase_texts=MappingProxyType({k: MappingProxyType(v) for k, v in phase_texts.items()}),
     )
 
 
@@ -246,11 +293,8 @@ def _settings(table: Any, where: Path) -> StudySettings:
     _no_unknown(table, SETTINGS_KEYS, f"{where} [settings]")
     defaults = StudySettings()
     values: dict[str, Any] = {}
-    for key in ("plans_per_participant", "participants_per_plan", "lease_minutes"):
-        v = table.get(key, getattr(defaults, key))
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise StudyError(f"{where} [settings]: '{key}' must be a positive integer, got {v!r}")
-        values[key] = v
+    for key in PHASE_SETTING_KEYS:
+        values[key] = _positive_int(table.get(key, getattr(defaults, key)), key, f"{where} [settings]")
     for key in ("completion_code", "redirect_url"):
         v = table.get(key)
         if v is not None and (not isinstance(v, str) or not v.strip()):
@@ -263,7 +307,38 @@ def _settings(table: Any, where: Path) -> StudySettings:
     if renderer not in RENDERERS:
         raise StudyError(f"{where} [settings]: 'renderer' must be one of {', '.join(RENDERERS)}, got {renderer!r}")
     values["renderer"] = renderer
+    values["phases"] = {phase: _phase_table(table[phase], f"{where} [settings.{phase}]")
+                        for phase in SPLITS if phase in table}
     return StudySettings(**values)
+
+
+def _positive_int(value: Any, key: str, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise StudyError(f"{where}: '{key}' must be a positive integer, got {value!r}")
+    return value
+
+
+def _phase_table(table: Any, where: str) -> dict[str, int]:
+    """[settings.train] or [settings.test]: the keys that phase sets for itself."""
+    if not isinstance(table, dict):
+        raise StudyError(f"{where}: must be a table of {', '.join(PHASE_SETTING_KEYS)}")
+    _no_unknown(table, set(PHASE_SETTING_KEYS), where)
+    return {key: _positive_int(table[key], key, where) for key in PHASE_SETTING_KEYS if key in table}
+
+
+def _phase_texts(meta: Mapping[str, Any], where: Path) -> dict[str, dict[str, str]]:
+    """[train] / [test]: a consent or instructions text for one phase only."""
+    texts: dict[str, dict[str, str]] = {}
+    for phase in SPLITS:
+        table = meta.get(phase)
+        if table is None:
+            continue
+        section = f"{where} [{phase}]"
+        if not isinstance(table, dict):
+            raise StudyError(f"{section}: must be a table of {', '.join(PHASE_TEXT_KEYS)}")
+        _no_unknown(table, set(PHASE_TEXT_KEYS), section)
+        texts[phase] = {key: _string(table, key, section, required=True) for key in PHASE_TEXT_KEYS if key in table}
+    return texts
 
 
 def _domain(path: Path) -> tuple[str, Domain]:

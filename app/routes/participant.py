@@ -30,7 +30,8 @@ from app.errors import InvalidInput
 from app.models import Assignment, Label, Participant, StepShown, Study, StudyVersion, utcnow
 from app.schemas import LabelSaved, StepShownAck
 from app.security import anonymous_id, check_form_token, issue_form_token, new_secret
-from app.services import flow
+from app.services import flow, offer
+from app.services.phase import phase_view
 from app.services.wording import describe_action, describe_atom, phrase_order
 from app.templating import is_htmx, render
 
@@ -95,15 +96,7 @@ def _page(request: Request, settings: Any, participant: Participant, template: s
 
 @router.get("/")
 def landing(request: Request, session: SessionDep) -> Response:
-    studies = []
-    for study in session.scalars(select(Study).where(Study.is_open.is_(True)).order_by(Study.slug)):
-        version = session.scalar(select(StudyVersion).where(StudyVersion.study_id == study.id)
-                                 .order_by(StudyVersion.number.desc()))
-        if version is not None:
-            studies.append({"slug": study.slug, "name": version.name, "description": version.description,
-                            "phase": study.current_phase, "plans_per_participant":
-                            version.settings.get("plans_per_participant")})
-    return render(request, "landing.html", {"studies": studies})
+    return render(request, "landing.html", {"studies": offer.offered_studies(session, now=utcnow())})
 
 
 @router.get("/s/{slug}")
@@ -129,13 +122,13 @@ def study_link(
         _set_participant_cookie(response, request, study, participant)
         return response
     version = flow.latest_version(session, study)
-    if not study.is_open:
-        return render(request, "message.html", {"title": "This study is closed",
-                      "message": "This study no longer accepts new participants. Thank you for your interest."},
+    offered = offer.study_offer(session, study=study, now=utcnow())
+    if not offered.offered:
+        return render(request, "message.html", {"title": offered.visitor_title, "message": offered.visitor_message},
                       status_code=410)
     visitor = request.cookies.get(VISITOR_COOKIE) or new_secret()
     response = render(request, "consent.html", {
-        "study": study, "version": version, "prolific": prolific,
+        "study": study, "version": version, "phase": offered.phase, "prolific": prolific,
         "csrf": issue_form_token(settings.secret_key, visitor),
     })
     response.set_cookie(VISITOR_COOKIE, visitor, max_age=60 * 60 * 24 * 90, httponly=True, samesite="lax",
@@ -181,7 +174,8 @@ def instructions(request: Request, study: StudyDep, participant: ParticipantDep,
     if participant.stage != "instructions":
         return _see_other(current_url(session, study, participant))
     version = _version(session, participant)
-    return _page(request, settings, participant, "instructions.html", {"study": study, "version": version})
+    return _page(request, settings, participant, "instructions.html", {
+        "study": study, "version": version, "phase": phase_view(session, version=version, phase=participant.phase)})
 
 
 @router.post("/s/{slug}/start")

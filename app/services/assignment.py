@@ -35,21 +35,21 @@ from sqlalchemy.orm import Session
 
 from app.db import RetryTransaction
 from app.models import Assignment, Participant, Plan, PlanSlot, Study, StudyVersion
+from planner.study import phase_settings
 
 
 @dataclass(frozen=True)
 class AssignmentRules:
-    """The study settings that govern assignment (from `StudySettings`)."""
+    """The study settings that govern assignment in one phase (`StudySettings.phase`)."""
 
     plans_per_participant: int
     participants_per_plan: int
     lease_minutes: int
 
     @classmethod
-    def of(cls, version: StudyVersion) -> AssignmentRules:
-        s = version.settings
-        return cls(int(s.get("plans_per_participant", 8)), int(s.get("participants_per_plan", 4)),
-                   int(s.get("lease_minutes", 30)))
+    def of(cls, version: StudyVersion, phase: str) -> AssignmentRules:
+        s = phase_settings(version.settings, phase)
+        return cls(s.plans_per_participant, s.participants_per_plan, s.lease_minutes)
 
 
 def _slot_is_free(now: datetime):  # type: ignore[no-untyped-def]
@@ -158,7 +158,7 @@ def start_labelling(session: Session, participant: Participant, now: datetime) -
         return False
     version = session.get(StudyVersion, participant.study_version_id)
     assert version is not None
-    rules = AssignmentRules.of(version)
+    rules = AssignmentRules.of(version, participant.phase)
     _serialize_study(session, participant.study_id)
     wanted = min(rules.plans_per_participant, _phase_plan_count(session, participant))
     free_plans = len(_free_slots_by_plan(session, participant, now))
@@ -184,7 +184,7 @@ def refresh_leases(session: Session, participant: Participant, now: datetime) ->
         return
     version = session.get(StudyVersion, participant.study_version_id)
     assert version is not None
-    rules = AssignmentRules.of(version)
+    rules = AssignmentRules.of(version, participant.phase)
     assignments = session.scalars(
         select(Assignment).where(Assignment.participant_id == participant.id)
         .execution_options(populate_existing=True)
@@ -215,3 +215,13 @@ def complete_slot(session: Session, assignment: Assignment, now: datetime) -> bo
         .execution_options(synchronize_session=False)
     )
     return result.rowcount == 1
+
+
+def plans_with_free_slots(session: Session, *, study_version_id: int, phase: str, now: datetime) -> int:
+    """How many plans of a phase a newcomer could get a slot of now (the count `start_labelling`
+    compares with the plans a participant needs)."""
+    return session.scalar(
+        select(func.count(func.distinct(PlanSlot.plan_id)))
+        .join(Plan, Plan.id == PlanSlot.plan_id)
+        .where(Plan.study_version_id == study_version_id, Plan.phase == phase, _slot_is_free(now))
+    ) or 0

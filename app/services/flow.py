@@ -23,6 +23,8 @@ from app.errors import Conflict, InvalidInput, StudyUnavailable
 from app.models import Assignment, Label, Participant, QuestionnaireAnswer, StepShown, Study, StudyVersion
 from app.security import new_secret
 from app.services import assignment as pool
+from app.services import offer
+from app.services.phase import questions_in_phase
 
 _EXTERNAL_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:@-]{0,199}$")
 
@@ -47,9 +49,7 @@ class ProlificParams:
 
 
 def latest_version(session: Session, study: Study) -> StudyVersion:
-    version = session.scalar(
-        select(StudyVersion).where(StudyVersion.study_id == study.id).order_by(StudyVersion.number.desc())
-    )
+    version = offer.latest_version(session, study.id)
     if version is None:
         raise StudyUnavailable(f"Study {study.slug!r} has no content yet.")
     return version
@@ -69,9 +69,12 @@ def consent(session: Session, *, study_id: int, external_id: str, prolific: Prol
     existing = find_participant(session, study, external_id)
     if existing is not None:
         return existing
-    if not study.is_open:
-        raise StudyUnavailable("This study is closed to new participants.")
     version = latest_version(session, study)
+    offered = offer.study_offer(session, study=study, now=now)
+    if offered.not_offered not in (None, "full"):
+        # "full" depends on the moment: whoever consented from a page shown before the last
+        # places went finds out when labelling starts, where slots are claimed.
+        raise StudyUnavailable(offered.visitor_message)
     participant = Participant(
         study_id=study.id, study_version_id=version.id, external_id=external_id,
         prolific_pid=prolific.pid, prolific_study_id=prolific.study_id,
@@ -281,7 +284,7 @@ def submit_questionnaire(session: Session, participant: Participant, answers: di
 
 
 def needs_questionnaire(participant: Participant, version: StudyVersion) -> bool:
-    return participant.phase == "train" and bool(version.questionnaire)
+    return questions_in_phase(version, participant.phase) > 0
 
 
 def _advance_if_done(session: Session, participant: Participant, now: datetime) -> None:

@@ -3,7 +3,8 @@
 Re-importing an unchanged package is a no-op (the content hash matches the latest version);
 a changed package becomes version n+1, so participants who started on version n keep exactly
 the plans and texts they saw. Every plan is validated and its animation precomputed here, and
-each plan gets its `participants_per_plan` assignment slots.
+each plan gets its phase's `participants_per_plan` assignment slots ([settings.test] may give the
+test phase another number than [settings]).
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def content_hash(package: StudyPackage) -> str:
         "instructions": package.instructions,
         "consent": package.consent,
         "threshold": package.threshold,
-        "settings": dataclasses.asdict(package.settings),
+        "settings": _settings_as_written(package),
         "robot": package.robot_text,
         "human": package.human_text,
         "mapping": package.mapping_text,
@@ -66,7 +67,23 @@ def content_hash(package: StudyPackage) -> str:
         "problems": [(p.name, p.split, p.text) for p in package.problems],
         "plans": [(p.id, p.problem, list(p.steps), p.text) for p in package.plans],
     }
+    if package.phase_texts:
+        content["phase_texts"] = _phase_texts(package)
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
+
+
+def _settings_as_written(package: StudyPackage) -> dict[str, Any]:
+    """The settings for the hash. A package without per-phase settings hashes as it did before
+    they existed, so re-importing it after an upgrade is still "unchanged" (a new version would
+    give every plan a fresh set of slots)."""
+    settings = dataclasses.asdict(package.settings)
+    if not settings.get("phases"):
+        settings.pop("phases", None)
+    return settings
+
+
+def _phase_texts(package: StudyPackage) -> dict[str, dict[str, str]]:
+    return {phase: dict(texts) for phase, texts in package.phase_texts.items()}
 
 
 def questionnaire_json(package: StudyPackage) -> list[dict[str, Any]]:
@@ -114,6 +131,7 @@ def import_package(session: Session, package: StudyPackage) -> ImportResult:
         mapping_text=package.mapping_text,
         questionnaire_text=package.questionnaire_text,
         questionnaire=questionnaire_json(package),
+        phase_texts=_phase_texts(package),
         source_path=str(package.root),
     )
     session.add(version)
@@ -124,7 +142,6 @@ def import_package(session: Session, package: StudyPackage) -> ImportResult:
         session.add(row)
         problems[sp.name] = (row, sp)
     session.flush()
-    slots = package.settings.participants_per_plan
     for cp in package.plans:
         row, sp = problems[cp.problem]
         animation, cost = plan_animation(package.robot, sp.problem, cp.steps, source=str(cp.path))
@@ -132,6 +149,7 @@ def import_package(session: Session, package: StudyPackage) -> ImportResult:
                     steps=list(cp.steps), cost=cost, text=cp.text, animation=animation)
         session.add(plan)
         session.flush()
+        slots = package.settings.phase(sp.split).participants_per_plan
         session.add_all(PlanSlot(plan_id=plan.id, slot_no=n) for n in range(1, slots + 1))
     session.flush()
     return ImportResult(package.slug, status, number, len(package.problems), len(package.plans),

@@ -20,6 +20,7 @@ from app.config import Settings
 from app.db import make_engine, make_session_factory, run_write
 from app.services.importer import import_package
 from planner.pddl import parse_domain, parse_problem
+from planner.study import StudySettings
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 TINY = FIXTURES / "tiny-study"
@@ -27,16 +28,6 @@ PG_ADMIN_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 
 
 # --- a tiny study package, shaped like planner.study.Study ------------------------------------
-
-
-@dataclass(frozen=True)
-class TinySettings:
-    plans_per_participant: int = 3
-    participants_per_plan: int = 2
-    lease_minutes: int = 30
-    completion_code: str | None = "TINY-DONE"
-    redirect_url: str | None = "https://example.org/complete?cc={code}"
-    renderer: str = "generic"
 
 
 @dataclass(frozen=True)
@@ -80,7 +71,7 @@ class TinyStudy:
     instructions: str
     consent: str
     threshold: float
-    settings: TinySettings
+    settings: StudySettings
     root: Path
     robot_text: str
     human_text: str
@@ -92,6 +83,7 @@ class TinyStudy:
     questionnaire: tuple[TinyQuestion, ...]
     questionnaire_text: str
     plans: tuple[TinyPlan, ...] = field(default=())
+    phase_texts: dict[str, dict[str, str]] = field(default_factory=dict)
 
 
 BASE_PLAN = ("pick box depot", "move depot yard", "move yard dock", "drop box dock")
@@ -108,7 +100,12 @@ def tiny_plans(count: int, problem: str = "deliver-1") -> tuple[TinyPlan, ...]:
 
 
 def tiny_study(*, slug: str = "tiny", plans: int = 6, test_plans: int = 0, k: int = 2, n: int = 3,
-               questionnaire: bool = True, lease_minutes: int = 30, renderer: str = "generic") -> TinyStudy:
+               questionnaire: bool = True, lease_minutes: int = 30, renderer: str = "generic",
+               test_settings: dict[str, int] | None = None, phase_texts: dict[str, dict[str, str]] | None = None,
+               description: str = "A robot carries a box to the dock.") -> TinyStudy:
+    """The tiny study: `plans` training plans and `test_plans` test plans, k participants per
+    plan and n plans per participant; `test_settings` is its [settings.test] table and
+    `phase_texts` its [train]/[test] texts, as study.toml would give them."""
     robot_text = (TINY / "robot.pddl").read_text()
     robot = parse_domain(robot_text, str(TINY / "robot.pddl"))
     problem_path = TINY / "problems" / "deliver-1.pddl"
@@ -127,13 +124,15 @@ def tiny_study(*, slug: str = "tiny", plans: int = 6, test_plans: int = 0, k: in
                      (TinyOption("pick", "Picking up"), TinyOption("move", "Moving"))),
     ) if questionnaire else ()
     return TinyStudy(
-        slug=slug, name="Tiny courier study", description="A robot carries a box to the dock.",
+        slug=slug, name="Tiny courier study", description=description,
         instructions="Watch each plan.\n\nLabel every action.", consent="You agree to take part.\n- Anonymous\n- Voluntary",
-        threshold=0.7, settings=TinySettings(plans_per_participant=n, participants_per_plan=k,
-                                             lease_minutes=lease_minutes, renderer=renderer),
+        threshold=0.7, settings=StudySettings(
+            plans_per_participant=n, participants_per_plan=k, lease_minutes=lease_minutes,
+            completion_code="TINY-DONE", redirect_url="https://example.org/complete?cc={code}", renderer=renderer,
+            phases={"test": dict(test_settings)} if test_settings else {}),
         root=TINY, robot_text=robot_text, human_text=robot_text, robot=robot, human=robot, mapping=None,
         mapping_text="[actions]\n", problems=tuple(problems), questionnaire=questions,
-        questionnaire_text="# tiny\n", plans=all_plans,
+        questionnaire_text="# tiny\n", plans=all_plans, phase_texts=phase_texts or {},
     )
 
 
