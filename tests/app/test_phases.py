@@ -119,21 +119,22 @@ def test_each_phase_assigns_by_its_own_settings(settings: Settings, client: Test
     page = testers[0].client.get("/s/tiny/instructions").text
     assert "label the actions of 2 plans." in page and "question" not in page
     testers[0].start()
-    for walker in testers[1:]:
+    for walker in testers[1:6]:
         walker.follow(walker.consent())
         walker.start()
+    # 4 test plans x 3 places / 2 plans each: six testers placed, the seventh finds no places.
+    assert testers[6].open_link().status_code == 410
+    assert offer_of(engine).not_offered == "full"
 
     with Session(engine) as s:
         by_pid = {p.external_id: p for p in s.scalars(select(Participant))}
-        assert len([a for a in by_pid["trainee"].assignments]) == 3
+        assert len(by_pid["trainee"].assignments) == 3
         got = {pid: len(p.assignments) for pid, p in by_pid.items() if p.phase == "test"}
-        # 4 test plans x 3 places / 2 plans each: six testers placed, the seventh finds no places.
-        assert sorted(got.values()) == [0, 2, 2, 2, 2, 2, 2]
+        assert sorted(got.values()) == [2] * 6
         held = s.execute(select(PlanSlot.lease_expires_at).join(Plan, Plan.id == PlanSlot.plan_id)
                          .where(Plan.phase == "test", PlanSlot.assignment_id.is_not(None))).scalars().all()
         assert len(held) == 12
         assert all(before + timedelta(minutes=5) <= at <= utcnow() + timedelta(minutes=5) for at in held)
-    assert offer_of(engine).not_offered == "full"
 
 
 def test_per_phase_settings_are_content(settings: Settings) -> None:
