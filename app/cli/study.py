@@ -16,7 +16,7 @@ import typer
 
 from app.cli import cli
 from app.cli.database import database_session, load_settings, redact
-from app.cli.errors import EXIT_NEGATIVE, EXIT_OK, EXIT_TIMEOUT, fail, planner_errors, print_json
+from app.cli.errors import EXIT_NEGATIVE, EXIT_OK, EXIT_TIMEOUT, fail, planner_errors, print_json, warn
 from app.cli.options import JsonOption
 
 if TYPE_CHECKING:
@@ -116,20 +116,26 @@ def study_phase(
     """Set which phase's plans new participants of a study label (existing ones keep theirs)."""
     from app.db import run_write
     from app.errors import InvalidInput, NotFound
+    from app.models import utcnow
+    from app.services.offer import study_offer
     from app.services.studies import set_phase
 
     settings = load_settings()
     with database_session(settings) as session:
         try:
-            run_write(session, lambda s: set_phase(s, slug=slug, phase=phase))
+            study = run_write(session, lambda s: set_phase(s, slug=slug, phase=phase))
         except InvalidInput as error:
             fail(error.message)
         except NotFound:
             fail(f"{slug}: no such study in {redact(settings.database_url)}")
+        offer = study_offer(session, study=study, now=utcnow())
     if json_output:
-        print_json({"slug": slug, "phase": phase})
-    else:
-        typer.echo(f"{slug}: new participants now label the {phase} plans")
+        print_json({"slug": slug, "phase": phase, "offered": offer.offered,
+                    "not_offered_reason": offer.not_offered_reason})
+        return
+    typer.echo(f"{slug}: new participants now label the {phase} plans")
+    if not offer.offered:
+        warn(f"{slug} is not offered to newcomers: {offer.not_offered_reason}")
 
 
 @study_app.command("export")

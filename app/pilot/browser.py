@@ -22,7 +22,12 @@ __all__ = ["Form", "FormBrowser", "Page", "PilotHTTPError"]
 
 
 class PilotHTTPError(RuntimeError):
-    """The server answered a simulated participant with an error page."""
+    """The server answered a simulated participant with an error page (`status`: its HTTP
+    status, None when no response was at fault)."""
+
+    def __init__(self, message: str, status: int | None = None) -> None:
+        super().__init__(message)
+        self.status = status
 
 
 @dataclass
@@ -148,4 +153,5 @@ class FormBrowser:
     def _check(response: httpx.Response) -> None:
         if response.status_code >= 400:
             raise PilotHTTPError(f"{response.request.method} {response.request.url.path} answered "
-                                 f"{response.status_code}: {' '.join(response.text[:300].split())}")
+                                 f"{response.status_code}: {' '.join(response.text[:300].split())}",
+                                 status=response.status_code)

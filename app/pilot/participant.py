@@ -30,7 +30,7 @@ class Outcome:
     """What one simulated participant did, as the server acknowledged it."""
 
     pid: str
-    stage: str = "started"                 # "completed", "no_places" or "started"
+    stage: str = "started"                 # "completed", "no_places", "not_offered" or "started"
     completion_code: str | None = None
     labels: dict[str, list[int]] = field(default_factory=dict)   # plan key -> label per step
     answers: dict[str, str] = field(default_factory=dict)        # question id -> option value
@@ -43,8 +43,16 @@ def take_part(browser: FormBrowser, *, slug: str, who: SimulatedParticipant, pro
     """Walk the whole study as `who`; returns what was done. Raises `PilotHTTPError` on an error
     answer, and when the pages lead nowhere known within `max_pages` pages."""
     outcome = Outcome(pid)
-    page = browser.get(f"/s/{slug}", params={"PROLIFIC_PID": pid, "STUDY_ID": f"pilot-{slug}",
-                                              "SESSION_ID": f"{pid}-session"})
+    try:
+        page = browser.get(f"/s/{slug}", params={"PROLIFIC_PID": pid, "STUDY_ID": f"pilot-{slug}",
+                                                  "SESSION_ID": f"{pid}-session"})
+    except PilotHTTPError as error:
+        if error.status != 410:
+            raise
+        # The link takes no newcomers (closed, every place taken, or nothing to label in this
+        # phase): what a person arriving now would be told, not a fault of the pilot.
+        outcome.stage, outcome.requests = "not_offered", 1
+        return outcome
     outcome.requests += 1
     for _ in range(max_pages):
         path = page.path

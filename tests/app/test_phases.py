@@ -204,3 +204,19 @@ def test_descriptions_over_several_lines_render_as_paragraphs(settings: Settings
         assert "<p>An autonomous car (red) drives among &lt;b&gt;human&lt;/b&gt; drivers.</p>" in page
         assert "<p>It parks on the left.</p>" in page
         assert "<br>" not in page and "<b>human</b>" not in page
+
+
+def test_a_pilot_participant_turned_away_at_the_link_is_an_outcome(settings: Settings, client: TestClient,
+                                                                    engine) -> None:
+    """A pilot with more simulated people than places: the late ones are told what a person
+    would be told, and the crowd goes on."""
+    from app.pilot.browser import FormBrowser
+    from app.pilot.participant import take_part
+
+    import_into(settings, tiny_study(plans=3, k=1, n=3))
+    Walker(client, pid="first").first_plan()
+    with TestClient(client.app) as http:
+        # `who` and `problems` are never read: the study link turns the participant away first.
+        outcome = take_part(FormBrowser(http), slug="tiny", who=None, problems=[], pid="late")  # type: ignore[arg-type]
+    assert (outcome.stage, outcome.labels, outcome.requests) == ("not_offered", {}, 1)
+    assert participants(engine) == 1

@@ -143,11 +143,19 @@ def test_study_phase_switches_new_participants_to_test_plans(env: dict[str, str]
     run(env, "db", "upgrade")
     run(env, "study", "import", CAR)
     code, out, _ = run(env, "study", "phase", "car", "test", "--json")
-    assert code == 0 and json.loads(out) == {"slug": "car", "phase": "test"}
+    result = json.loads(out)
+    assert code == 0 and (result["slug"], result["phase"], result["offered"]) == ("car", "test", False)
+    assert "test phase has no plans" in result["not_offered_reason"]
+    # The car study ships no test plans: switching works, and says the study is now not offered.
+    code, out, err = run(env, "study", "phase", "car", "test")
+    assert code == 0 and "now label the test plans" in out
+    assert err.startswith("warning: car is not offered to newcomers: The test phase has no plans")
     engine = create_engine(env["DATABASE_URL"])
     with Session(engine) as s:
         assert s.scalar(select(Study.current_phase)) == "test"
     engine.dispose()
+    code, out, err = run(env, "study", "phase", "car", "train")
+    assert code == 0 and err == ""
     assert run(env, "study", "phase", "car", "later")[0] == 2
     assert run(env, "study", "phase", "nope", "test")[0] == 2
 
