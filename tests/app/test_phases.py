@@ -106,7 +106,8 @@ def test_each_phase_assigns_by_its_own_settings(settings: Settings, client: Test
                                .group_by(Plan.phase)).all())
         assert slots == {"train": 6 * 2, "test": 4 * 3}
         stored = s.scalar(select(StudyVersion.settings))
-        assert stored["phases"] == {"test": {"participants_per_plan": 3, "plans_per_participant": 2, "lease_minutes": 5}}
+        assert stored["phases"] == {"test": {"participants_per_plan": 3, "plans_per_participant": 2,
+                                             "lease_minutes": 5}}
 
     trainee = Walker(client, pid="trainee")
     trainee.follow(trainee.consent())

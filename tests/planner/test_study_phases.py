@@ -79,6 +79,7 @@ def test_shipped_test_phase_texts_promise_no_questionnaire(slug: str) -> None:
 def test_shipped_test_phases_have_the_papers_participants_per_plan() -> None:
     """Section 4: 10 test subjects scored the car test plans, 9 the delivery ones."""
     car, delivery = load_study(STUDIES / "car"), load_study(STUDIES / "delivery")
-    assert (car.settings.phase("train").participants_per_plan, car.settings.phase("test").participants_per_plan) == (4, 10)
+    assert (car.settings.phase("train").participants_per_plan,
+            car.settings.phase("test").participants_per_plan) == (4, 10)
     assert (delivery.settings.phase("train").participants_per_plan,
             delivery.settings.phase("test").participants_per_plan) == (2, 9)
