@@ -129,13 +129,24 @@ class FormBrowser:
         return self._page(self.client.get(url, params=params, follow_redirects=True))
 
     def submit(self, page: Page, form: Form, fields: Mapping[str, str] | None = None,
-               button: tuple[str, str] | None = None) -> Page:
-        """Post `form` with its hidden fields, `fields` and the pressed `button` (name, value)."""
+               button: tuple[str, str] | None = None,
+               files: Mapping[str, tuple[str, bytes, str]] | None = None) -> Page:
+        """Send `form` with its hidden fields, `fields`, the pressed `button` (name, value) and any
+        `files` (field -> (file name, bytes, media type)), by the form's own method."""
         data = dict(form.hidden) | dict(fields or {})
         if button is not None:
             data[button[0]] = button[1]
-        return self._page(self.client.post(urljoin(page.url, form.action or page.url), data=data,
+        url = urljoin(page.url, form.action or page.url)
+        if form.method == "get":
+            return self._page(self.client.get(url, params=data, follow_redirects=True))
+        return self._page(self.client.post(url, data=data, files=dict(files) if files else None,
                                            follow_redirects=True))
+
+    def download(self, url: str, params: Mapping[str, str] | None = None) -> bytes:
+        """The body of a file the page links to (an export, a PDDL file)."""
+        response = self.client.get(url, params=params, follow_redirects=True)
+        self._check(response)
+        return response.content
 
     def post_json(self, page: Page, url: str, data: Mapping[str, str]) -> Any:
         """A background post as the page's script makes it (the `shown` and autosave calls)."""
