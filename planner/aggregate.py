@@ -13,13 +13,10 @@ from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
 
+from planner.edits import Edit
 from planner.errors import StudyError
-
-if TYPE_CHECKING:  # only for annotations: study.py imports this module
-    from planner.edits import Edit
-    from planner.study import Question
+from planner.questionnaire import Question, answer_edits
 
 DEFAULT_THRESHOLD = 0.7
 
@@ -121,12 +118,4 @@ def _decide(question: Question, counts: Mapping[str, int], threshold: Fraction) 
 
 def winning_edits(questions: Sequence[Question], aggregation: Aggregation) -> tuple[Edit, ...]:
     """The edits of the kept answers, in questionnaire order then option edit order."""
-    winners = aggregation.winners()
-    edits: list[Edit] = []
-    for q in questions:
-        value = winners.get(q.id)
-        if value is None:
-            continue
-        option = next(o for o in q.options if o.value == value)
-        edits.extend(option.edits)
-    return tuple(edits)
+    return answer_edits(questions, aggregation.winners())

@@ -20,17 +20,14 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from planner.distances import DEFAULT_VOCABULARY, LinkMode, NoExpectedPlanError, Vocabulary, best_expected, trace
 from planner.errors import PlannerError
 from planner.grounding import ground_pair
 from planner.learning import FEATURES_VERSION, human_model_hash
+from planner.pddl.model import Domain
 from planner.plans import normalize_step
-
-if TYPE_CHECKING:
-    from planner.pddl.model import Domain
-    from planner.study import CandidatePlan, Study
+from planner.study import CandidatePlan, Study
 
 __all__ = [
     "FEATURES_COLUMNS", "LABELS_COLUMNS", "CSVError", "FeatureRow", "FeatureTable", "FeaturesTimeout",

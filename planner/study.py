@@ -21,7 +21,6 @@ every shipped plan is a valid M_R plan of its problem. Faults raise `StudyError`
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,44 +28,25 @@ from types import MappingProxyType
 from typing import Any, Literal
 
 from planner.aggregate import DEFAULT_THRESHOLD, aggregate, check_threshold, winning_edits
-from planner.edits import EDIT_OPS, Edit, EditOp, apply_edits
+from planner.edits import apply_edits
 from planner.errors import MappingError, PlanFormatError, StudyError
 from planner.grounding import ground
 from planner.mapping import ActionMapping, parse_mapping
+from planner.package_files import no_unknown_keys, parse_toml, read_text, string_value
 from planner.pddl.model import Domain, Problem
 from planner.pddl.parser import parse_domain, parse_problem
 from planner.plans import parse_plan
+from planner.questionnaire import Question, answer_edits, human_schemas, parse_questionnaire
 from planner.validate import validate
 
 __all__ = [
-    "AnswerOption", "CandidatePlan", "Edit", "EditOp", "PHASE_SETTING_KEYS", "PHASE_TEXT_KEYS", "PhaseSettings",
-    "Question", "RENDERERS", "SPLITS", "Study", "StudyProblem", "StudySettings", "human_model", "load_study",
-    "phase_settings", "reference_human",
+    "CandidatePlan", "DEFAULT_SETTINGS", "PHASE_SETTING_KEYS", "PHASE_TEXT_KEYS", "PhaseSettings", "RENDERERS",
+    "SPLITS", "Study", "StudyProblem", "StudySettings", "human_model", "load_study", "phase_settings",
+    "reference_human",
 ]
 
 SPLITS = ("train", "test")
 RENDERERS = ("car", "delivery", "generic")
-
-
-@dataclass(frozen=True)
-class AnswerOption:
-    value: str                  # "yes"/"no" for yes_no; the option id for choice
-    label: str                  # shown to participants
-    edits: tuple[Edit, ...]
-
-
-@dataclass(frozen=True)
-class Question:
-    id: str                     # e.g. "q1"
-    text: str
-    kind: Literal["yes_no", "choice"]
-    options: tuple[AnswerOption, ...]   # exactly two
-
-    def option(self, value: str) -> AnswerOption:
-        for o in self.options:
-            if o.value == value:
-                return o
-        raise StudyError(f"question '{self.id}' has no option '{value}'")
 
 
 @dataclass(frozen=True)
@@ -119,6 +99,10 @@ class StudySettings:
         return phase_settings(dataclasses.asdict(self), name)
 
 
+#: The settings of a study.toml without [settings]; the platform's one copy of these defaults.
+DEFAULT_SETTINGS = StudySettings()
+
+
 def phase_settings(settings: Mapping[str, Any], phase: str) -> PhaseSettings:
     """Phase `phase`'s settings from a settings mapping as `dataclasses.asdict(StudySettings)`
     stores it (the web platform keeps that JSON with each study version): the phase's own value
@@ -127,7 +111,7 @@ def phase_settings(settings: Mapping[str, Any], phase: str) -> PhaseSettings:
     if phase not in SPLITS:
         raise StudyError(f"unknown phase {phase!r} (expected one of {', '.join(SPLITS)})")
     own = (settings.get("phases") or {}).get(phase) or {}
-    defaults = StudySettings()
+    defaults = DEFAULT_SETTINGS
     return PhaseSettings(**{key: int(own.get(key, settings.get(key, getattr(defaults, key))))
                             for key in PHASE_SETTING_KEYS})
 
@@ -175,9 +159,6 @@ class Study:
 STUDY_KEYS = {"name", "description", "instructions", "consent", "threshold", "settings", *SPLITS}
 SETTINGS_KEYS = {"plans_per_participant", "participants_per_plan", "lease_minutes", "completion_code",
                  "redirect_url", "renderer", *SPLITS}
-QUESTION_KEYS = {"id", "text", "kind", "options", "reference_tally"}
-OPTION_KEYS = {"value", "label", "edits"}
-EDIT_KEYS = {"op", "action", "literal", "cost", "pddl"}
 
 
 def load_study(path: str | Path) -> Study:
@@ -186,9 +167,9 @@ def load_study(path: str | Path) -> Study:
     if not root.is_dir():
         raise StudyError(f"{root}: not a study folder (expected a directory with study.toml)")
     meta_path = root / "study.toml"
-    meta = _toml_loads(_read(meta_path), meta_path)
-    _no_unknown(meta, STUDY_KEYS, str(meta_path))
-    name = _string(meta, "name", meta_path, required=True)
+    meta = parse_toml(read_text(meta_path), meta_path)
+    no_unknown_keys(meta, STUDY_KEYS, str(meta_path))
+    name = string_value(meta, "name", meta_path, required=True)
     threshold = meta.get("threshold", DEFAULT_THRESHOLD)
     try:
         check_threshold(threshold)
@@ -204,11 +185,12 @@ def load_study(path: str | Path) -> Study:
                          f"'{robot.name}', because both models read the same problem files")
 
     q_path = root / "questionnaire.toml"
-    q_text = _read(q_path) if q_path.exists() else ""
-    questions, reference = _questionnaire(_toml_loads(q_text, q_path), q_path, human)
+    q_text = read_text(q_path) if q_path.exists() else ""
+    questionnaire = parse_questionnaire(parse_toml(q_text, q_path), q_path, human)
+    questions = questionnaire.questions
 
     m_path = root / "mapping.toml"
-    mapping_text = _read(m_path) if m_path.exists() else ""
+    mapping_text = read_text(m_path) if m_path.exists() else ""
     mapping = _mapping(mapping_text, m_path, robot, human, questions)
 
     problems = _problems(root / "problems", robot, human)
@@ -216,14 +198,14 @@ def load_study(path: str | Path) -> Study:
 
     return Study(
         slug=root.resolve().name, name=name,
-        description=_string(meta, "description", meta_path),
-        instructions=_string(meta, "instructions", meta_path),
-        consent=_string(meta, "consent", meta_path),
+        description=string_value(meta, "description", meta_path),
+        instructions=string_value(meta, "instructions", meta_path),
+        consent=string_value(meta, "consent", meta_path),
         threshold=float(threshold), settings=settings, root=root,
         robot_text=robot_text, human_text=human_text, robot=robot, human=human,
         mapping=mapping, mapping_text=mapping_text, problems=problems,
         questionnaire=questions, questionnaire_text=q_text, plans=plans,
-        reference_tally=MappingProxyType({k: MappingProxyType(v) for k, v in reference.items()}),
+        reference_tally=questionnaire.reference_tally,
         phase_texts=MappingProxyType({k: MappingProxyType(v) for k, v in phase_texts.items()}),
     )
 
@@ -231,13 +213,10 @@ def load_study(path: str | Path) -> Study:
 def human_model(study: Study, answers: Mapping[str, str]) -> Domain:
     """The base M_H with the edits of the given answers (question id -> option value) applied,
     in questionnaire order. Questions without an answer keep the base model's assumption."""
-    unknown = set(answers) - {q.id for q in study.questionnaire}
-    if unknown:
-        raise StudyError(f"study '{study.slug}': unknown question(s) {', '.join(sorted(unknown))}")
-    edits: list[Edit] = []
-    for q in study.questionnaire:
-        if q.id in answers:
-            edits.extend(q.option(answers[q.id]).edits)
+    try:
+        edits = answer_edits(study.questionnaire, answers)
+    except StudyError as exc:
+        raise StudyError(f"study '{study.slug}': {exc}") from None
     return apply_edits(study.human, edits)
 
 
@@ -250,48 +229,13 @@ def reference_human(study: Study) -> tuple[Domain, tuple[str, ...]]:
     return apply_edits(study.human, winning_edits(study.questionnaire, result)), result.kept()
 
 
-# ---------------------------------------------------------------------------------- reading files
-
-def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StudyError(f"{path}: missing (every study needs it)") from None
-    except UnicodeDecodeError:
-        raise StudyError(f"{path}: not UTF-8 text") from None
-    except OSError as exc:
-        raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
-
-
-def _toml_loads(text: str, path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{path}: {exc}") from None
-
-
-def _no_unknown(table: Mapping[str, Any], allowed: set[str], where: str) -> None:
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise StudyError(f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(allowed))})")
-
-
-def _string(table: Mapping[str, Any], key: str, where: Path | str, required: bool = False) -> str:
-    value = table.get(key)
-    if value is None:
-        if required:
-            raise StudyError(f"{where}: '{key}' is required")
-        return ""
-    if not isinstance(value, str) or (required and not value.strip()):
-        raise StudyError(f"{where}: '{key}' must be a non-empty string")
-    return value.strip()
-
+# ---------------------------------------------------------------------------------- study.toml
 
 def _settings(table: Any, where: Path) -> StudySettings:
     if not isinstance(table, dict):
         raise StudyError(f"{where}: [settings] must be a table")
-    _no_unknown(table, SETTINGS_KEYS, f"{where} [settings]")
-    defaults = StudySettings()
+    no_unknown_keys(table, SETTINGS_KEYS, f"{where} [settings]")
+    defaults = DEFAULT_SETTINGS
     values: dict[str, Any] = {}
     for key in PHASE_SETTING_KEYS:
         values[key] = _positive_int(table.get(key, getattr(defaults, key)), key, f"{where} [settings]")
@@ -322,7 +266,7 @@ def _phase_table(table: Any, where: str) -> dict[str, int]:
     """[settings.train] or [settings.test]: the keys that phase sets for itself."""
     if not isinstance(table, dict):
         raise StudyError(f"{where}: must be a table of {', '.join(PHASE_SETTING_KEYS)}")
-    _no_unknown(table, set(PHASE_SETTING_KEYS), where)
+    no_unknown_keys(table, set(PHASE_SETTING_KEYS), where)
     return {key: _positive_int(table[key], key, where) for key in PHASE_SETTING_KEYS if key in table}
 
 
@@ -336,124 +280,14 @@ def _phase_texts(meta: Mapping[str, Any], where: Path) -> dict[str, dict[str, st
         section = f"{where} [{phase}]"
         if not isinstance(table, dict):
             raise StudyError(f"{section}: must be a table of {', '.join(PHASE_TEXT_KEYS)}")
-        _no_unknown(table, set(PHASE_TEXT_KEYS), section)
-        texts[phase] = {key: _string(table, key, section, required=True) for key in PHASE_TEXT_KEYS if key in table}
+        no_unknown_keys(table, set(PHASE_TEXT_KEYS), section)
+        texts[phase] = {key: string_value(table, key, section, required=True) for key in PHASE_TEXT_KEYS if key in table}
     return texts
 
 
 def _domain(path: Path) -> tuple[str, Domain]:
-    text = _read(path)
+    text = read_text(path)
     return text, parse_domain(text, str(path))
-
-
-# ---------------------------------------------------------------------------------- questionnaire
-
-def _questionnaire(data: dict[str, Any], path: Path, human: Domain) -> tuple[
-        tuple[Question, ...], dict[str, dict[str, int]]]:
-    _no_unknown(data, {"questions"}, str(path))
-    raw = data.get("questions", [])
-    if not isinstance(raw, list):
-        raise StudyError(f"{path}: 'questions' must be an array of tables ([[questions]])")
-    questions: list[Question] = []
-    reference: dict[str, dict[str, int]] = {}
-    for n, item in enumerate(raw, start=1):
-        question, tally = _question(item, path, n)
-        if any(q.id == question.id for q in questions):
-            raise StudyError(f"{path}: question id '{question.id}' is used twice")
-        questions.append(question)
-        if tally is not None:
-            reference[question.id] = tally
-    _check_edits(questions, path, human)
-    return tuple(questions), reference
-
-
-def _question(item: Any, path: Path, n: int) -> tuple[Question, dict[str, int] | None]:
-    if not isinstance(item, dict):
-        raise StudyError(f"{path}: question {n} must be a table")
-    qid = item.get("id")
-    if not isinstance(qid, str) or not qid.strip():
-        raise StudyError(f"{path}: question {n}: 'id' must be a non-empty string")
-    where = f"{path}: {qid}"
-    _no_unknown(item, QUESTION_KEYS, where)
-    text = _string(item, "text", where, required=True)
-    kind = item.get("kind")
-    if kind not in ("yes_no", "choice"):
-        raise StudyError(f"{where}: 'kind' must be \"yes_no\" or \"choice\", got {kind!r}")
-    raw_options = item.get("options")
-    if not isinstance(raw_options, list) or len(raw_options) != 2:
-        raise StudyError(f"{where}: needs exactly two [[questions.options]]")
-    options = tuple(_option(o, kind, where) for o in raw_options)
-    values = [o.value for o in options]
-    if len(set(values)) != 2:
-        raise StudyError(f"{where}: the two options need different values")
-    if kind == "yes_no" and values != ["yes", "no"]:
-        raise StudyError(f"{where}: a yes_no question's options are \"yes\" then \"no\", got {values}")
-    tally = item.get("reference_tally")
-    if tally is not None:
-        if not isinstance(tally, dict) or set(tally) - set(values):
-            raise StudyError(f"{where}: 'reference_tally' must map option values ({', '.join(values)}) "
-                             "to counts")
-        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in tally.values()):
-            raise StudyError(f"{where}: 'reference_tally' counts must be non-negative integers")
-    return Question(qid, text, kind, options), tally
-
-
-def _option(item: Any, kind: str, where: str) -> AnswerOption:
-    if not isinstance(item, dict):
-        raise StudyError(f"{where}: each option must be a table")
-    value = item.get("value")
-    if not isinstance(value, str) or not value.strip():
-        raise StudyError(f"{where}: each option needs a non-empty 'value'")
-    where = f"{where} ({value})"
-    _no_unknown(item, OPTION_KEYS, where)
-    label = item.get("label")
-    if label is None and kind == "yes_no":
-        label = value.capitalize()
-    if not isinstance(label, str) or not label.strip():
-        raise StudyError(f"{where}: 'label' must be a non-empty string")
-    raw_edits = item.get("edits", [])
-    if not isinstance(raw_edits, list):
-        raise StudyError(f"{where}: 'edits' must be an array of inline tables")
-    edits = []
-    for k, e in enumerate(raw_edits, start=1):
-        if not isinstance(e, dict):
-            raise StudyError(f"{where}: edit {k} must be an inline table such as "
-                             "{ op = \"add_precondition\", action = \"a\", literal = \"(p ?x)\" }")
-        _no_unknown(e, EDIT_KEYS, f"{where} edit {k}")
-        if e.get("op") not in EDIT_OPS:
-            raise StudyError(f"{where} edit {k}: 'op' must be one of {', '.join(EDIT_OPS)}, got {e.get('op')!r}")
-        if not isinstance(e.get("action"), str):
-            raise StudyError(f"{where} edit {k}: 'action' must be an action schema name")
-        try:
-            edits.append(Edit(op=e["op"], action=e["action"].lower(), literal=e.get("literal"),
-                              cost=e.get("cost"), pddl=e.get("pddl")))
-        except StudyError as exc:
-            raise StudyError(f"{where} edit {k}: {exc}") from None
-    return AnswerOption(value, label.strip(), tuple(edits))
-
-
-def _check_edits(questions: list[Question], path: Path, human: Domain) -> None:
-    """Every answer's edits must apply to the base M_H alone, and together with any answer of any
-    other question (answers are aggregated independently, so any combination can be kept)."""
-    labelled = [(f"{q.id} ({o.value})", o.edits) for q in questions for o in q.options]
-    applied: dict[str, Domain] = {}
-    for label, edits in labelled:
-        try:
-            applied[label] = apply_edits(human, edits)
-        except StudyError as exc:
-            raise StudyError(f"{path}: {label}: {exc}") from None
-    for i, q in enumerate(questions):
-        for o in q.options:
-            first = f"{q.id} ({o.value})"
-            for later in questions[i + 1:]:
-                for other in later.options:
-                    if not other.edits:
-                        continue
-                    try:
-                        apply_edits(applied[first], other.edits)
-                    except StudyError as exc:
-                        raise StudyError(f"{path}: {later.id} ({other.value}) cannot be combined with "
-                                         f"{first}: {exc}") from None
 
 
 # ---------------------------------------------------------------------------------- mapping
@@ -465,17 +299,7 @@ def _mapping(text: str, path: Path, robot: Domain, human: Domain, questions: tup
         mapping = parse_mapping(text, str(path))
     except MappingError as exc:
         raise StudyError(str(exc)) from None
-    # The human schemas a mapping may name: the base M_H's and those some answer adds.
-    human_params = {a.name: len(a.parameters) for a in human.actions}
-    for q in questions:
-        for o in q.options:
-            added = [e.action for e in o.edits if e.op == "add_action"]
-            if added:
-                edited = apply_edits(human, o.edits)  # known to apply: _check_edits ran first
-                for name in added:
-                    action = edited.action(name)
-                    if action is not None:
-                        human_params[name] = len(action.parameters)
+    human_params = human_schemas(questions, human)
     for r, h in mapping.robot_to_human.items():
         ra = robot.action(r)
         if ra is None:
@@ -507,7 +331,7 @@ def _problems(folder: Path, robot: Domain, human: Domain) -> tuple[StudyProblem,
                 raise StudyError(f"{p}: only .pddl problem files belong in {sub}")
             if any(q.name == p.stem for q in problems):
                 raise StudyError(f"{p}: a problem named '{p.stem}' already exists in another split")
-            text = _read(p)
+            text = read_text(p)
             problem = parse_problem(text, str(p), robot)
             parse_problem(text, str(p), human)  # the same objects and facts must make sense to M_H
             problems.append(StudyProblem(p.stem, split, p, text, problem))  # type: ignore[arg-type]
@@ -529,7 +353,7 @@ def _plans(folder: Path, robot: Domain, problems: tuple[StudyProblem, ...]) -> t
         if problem_name not in by_name or "." not in path.stem:
             raise StudyError(f"{path}: a plan file is named '<problem>.<label>.plan' after one of the "
                              f"study's problems; '{problem_name}' is not one")
-        text = _read(path)
+        text = read_text(path)
         try:
             steps = parse_plan(text, str(path))
         except PlanFormatError as exc:

@@ -29,17 +29,15 @@ from __future__ import annotations
 import dataclasses
 import random
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 from planner.distances import LinkMode
 from planner.features import LabelRow, plan_features
 from planner.grounding import ground_pair
 from planner.mapping import ActionMapping
+from planner.pddl.model import Domain
+from planner.study import Study
 from planner.task import Task
-
-if TYPE_CHECKING:
-    from planner.pddl.model import Domain
-    from planner.study import Study
 
 __all__ = ["CostToGo", "judge_optimal", "judge_steps", "simulate_labels"]
 

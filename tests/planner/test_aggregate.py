@@ -11,7 +11,8 @@ from planner.aggregate import aggregate, tally, winning_edits
 from planner.edits import apply_edits
 from planner.errors import StudyError
 from planner.pddl.model import Atom, Literal
-from planner.study import AnswerOption, Question, Study, load_study
+from planner.questionnaire import AnswerOption, Question
+from planner.study import Study, load_study
 
 CAR = Path(__file__).resolve().parents[2] / "studies" / "car"
 
