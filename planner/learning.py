@@ -18,25 +18,18 @@ The algorithm kept is the one with the best `heldout_r2` (ties: the order of `AL
 estimator gets `random_state=seed`, the folds are GroupKFold's deterministic split, and
 `n_jobs` does not change results, so training is deterministic.
 
-Storage: a model is a folder holding `model.pkl` and `metadata.json`. Pickles run code when
-loaded, so the metadata records the pickle's sha256 and an HMAC-SHA256 signature of the metadata
-under the platform's key; `load_model` verifies both BEFORE unpickling and refuses anything else
-with a `ModelError`. The key is `EXPLICABLE_MODEL_KEY` (any string) if set, else the file named by
-`EXPLICABLE_MODEL_KEY_FILE`, else `~/.config/explicable/model.key`, created (0600, 32 random
-bytes) the first time a model is saved.
+Storage (`save_model`, `load_model`, or `seal_model`/`open_model` for bytes kept elsewhere, e.g. in
+a database) goes through `planner.model_store`, which signs what is written and verifies it
+before anything is unpickled; this module says what the metadata means: the features version a
+model was trained on (another one is refused), the M_H it was trained against
+(`check_human_model`), and the library versions (another one only warns).
 """
 
 from __future__ import annotations
 
 import hashlib
-import hmac
-import json
 import math
-import os
-import pickle
 import platform
-import secrets
-import tempfile
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -47,6 +40,17 @@ from typing import Any
 import numpy as np
 
 from planner.errors import ModelError, PlannerError
+from planner.model_store import (
+    MODEL_FORMAT,
+    MODEL_FORMAT_VERSION,
+    ModelTargetExists,
+    StoredModel,
+    check_target,
+    read_folder,
+    seal,
+    verify,
+    write_folder,
+)
 
 __all__ = [
     "ALGORITHMS",
@@ -57,6 +61,8 @@ __all__ = [
     "LearningError",
     "LoadedModel",
     "ModelMetadata",
+    "ModelMismatch",
+    "ModelTargetExists",
     "ModelVersionWarning",
     "ModelWarning",
     "TrainReport",
@@ -66,7 +72,9 @@ __all__ = [
     "human_model_hash",
     "load_model",
     "make_metadata",
+    "open_model",
     "save_model",
+    "seal_model",
     "train",
     "training_set_hash",
 ]
@@ -81,12 +89,6 @@ FEATURES_VERSION = 1
 #: Folds of the grid search nested inside each held-out fold (grouped by problem too): fewer
 #: than the outer k, because it runs k times per algorithm and parameter set.
 INNER_FOLDS = 3
-MODEL_FORMAT = "explicable-model"
-MODEL_FORMAT_VERSION = 1
-MODEL_FILE = "model.pkl"
-METADATA_FILE = "metadata.json"
-_KEY_ENV = "EXPLICABLE_MODEL_KEY"
-_KEY_FILE_ENV = "EXPLICABLE_MODEL_KEY_FILE"
 
 
 class LearningError(PlannerError):
@@ -99,6 +101,16 @@ class ModelWarning(UserWarning):
 
 class ModelVersionWarning(UserWarning):
     """A model written by other library versions than the running ones."""
+
+
+class ModelMismatch(ModelError):
+    """A model trained against another M_H than the one given, and the mismatch was not allowed."""
+
+    def __init__(self, trained: str, current: str) -> None:
+        super().__init__(f"the model was trained against M_H sha256 {trained[:12]}..., not this M_H "
+                         f"(sha256 {current[:12]}...): retrain on features of this M_H, or allow the mismatch")
+        self.trained = trained
+        self.current = current
 
 
 # ---------------------------------------------------------------------------------------- training
@@ -207,7 +219,7 @@ def train(X: Any, y: Any, groups: Sequence[str], *, folds: int | None = None, se
     n_groups = len(np.unique(ga))
     wanted = 5 if folds is None else folds
     if wanted < 2:
-        raise LearningError(f"--folds must be at least 2, got {wanted}")
+        raise LearningError(f"folds must be at least 2, got {wanted}")
     k = min(wanted, n_groups)
     table = dict(default_grids(seed))
     table.update(grids or {})
@@ -319,58 +331,17 @@ def make_metadata(report: TrainReport, *, training_hash: str, human_hash: str | 
                          library_versions(), datetime.now(UTC).isoformat(timespec="seconds"))
 
 
-def _key_path() -> Path:
-    override = os.environ.get(_KEY_FILE_ENV)
-    return Path(override) if override else Path.home() / ".config" / "explicable" / "model.key"
-
-
-def platform_key(*, create: bool) -> bytes:
-    """The key models are signed with (see the module docstring); `create` makes the key file."""
-    env = os.environ.get(_KEY_ENV)
-    if env:
-        return env.encode("utf-8")
-    path = _key_path()
-    try:
-        return bytes.fromhex(path.read_text(encoding="ascii").strip())
-    except FileNotFoundError:
-        if not create:
-            raise ModelError(f"no model key at {path} (nor ${_KEY_ENV}): this installation has never "
-                             "written a model, so it cannot have written this one") from None
-    except (OSError, ValueError) as exc:
-        raise ModelError(f"{path}: unreadable model key ({exc})") from None
-    path.parent.mkdir(parents=True, exist_ok=True)
-    key = secrets.token_bytes(32)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "w", encoding="ascii") as f:
-        f.write(key.hex() + "\n")
-    return key
-
-
-def _key_id(key: bytes) -> str:
-    return hashlib.sha256(b"explicable-model-key-id\0" + key).hexdigest()[:16]
-
-
-def _canonical(d: Mapping[str, Any]) -> bytes:
-    return json.dumps(d, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode("ascii")
-
-
-def _sign(body: Mapping[str, Any], key: bytes) -> str:
-    return hmac.new(key, _canonical(body), hashlib.sha256).hexdigest()
-
-
 def check_model_target(path: str | Path, *, overwrite: bool = False) -> Path:
     """Raise ModelError unless `save_model(path, ..., overwrite=overwrite)` may write there
-    (call it before a long training run, so the run is not wasted)."""
-    folder = Path(path)
-    if folder.exists():
-        if not folder.is_dir():
-            raise ModelError(f"{folder}: exists and is not a folder")
-        existing = {p.name for p in folder.iterdir()}
-        if existing and not overwrite:
-            raise ModelError(f"{folder}: folder exists and is not empty (use --force to replace a model)")
-        if existing - {MODEL_FILE, METADATA_FILE}:
-            raise ModelError(f"{folder}: holds files other than a model's; refusing to write there")
-    return folder
+    (`ModelTargetExists` when only `overwrite` is missing); call it before a long training run,
+    so the run is not wasted."""
+    return check_target(path, overwrite=overwrite)
+
+
+def seal_model(estimator: Any, metadata: ModelMetadata, *, key: bytes | None = None) -> StoredModel:
+    """The model as signed bytes (`StoredModel.to_bytes()` gives one byte string), e.g. for a
+    database row; `open_model` reads it back."""
+    return seal(estimator, metadata.to_dict(), key=key)
 
 
 def save_model(path: str | Path, estimator: Any, metadata: ModelMetadata, *, overwrite: bool = False,
@@ -378,30 +349,11 @@ def save_model(path: str | Path, estimator: Any, metadata: ModelMetadata, *, ove
     """Write MODEL/ (model.pkl + metadata.json) and return its path.
 
     An existing non-empty folder is only replaced with `overwrite=True`, and then only if it is
-    itself a model folder (nothing else is ever deleted). Files are written beside their final
-    names and renamed into place, so a crash leaves no half-written model behind.
+    itself a model folder (nothing else is ever deleted); no half-written model is left behind
+    (see `planner.model_store.write_folder`).
     """
-    folder = check_model_target(path, overwrite=overwrite)
-    folder.mkdir(parents=True, exist_ok=True)
-    blob = pickle.dumps(estimator, protocol=pickle.HIGHEST_PROTOCOL)
-    body = metadata.to_dict() | {"model_file": MODEL_FILE, "model_sha256": hashlib.sha256(blob).hexdigest()}
-    signing_key = key if key is not None else platform_key(create=True)
-    document = body | {"signature": {"algorithm": "hmac-sha256", "key_id": _key_id(signing_key),
-                                     "value": _sign(body, signing_key)}}
-    _atomic_write(folder / MODEL_FILE, blob)
-    _atomic_write(folder / METADATA_FILE, (json.dumps(document, indent=2) + "\n").encode("utf-8"))
-    return folder
-
-
-def _atomic_write(target: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    check_target(path, overwrite=overwrite)  # before pickling and signing, which may create the key
+    return write_folder(path, seal_model(estimator, metadata, key=key), overwrite=overwrite)
 
 
 @dataclass(frozen=True)
@@ -410,7 +362,7 @@ class LoadedModel:
 
     estimator: Any = field(repr=False)
     metadata: ModelMetadata
-    path: Path
+    path: Path | None           # the model folder; None for a model opened from bytes
 
     def predict(self, X: Any) -> np.ndarray:
         """Predicted scores of rows (action, causal_link, state_sequence)."""
@@ -418,53 +370,29 @@ class LoadedModel:
 
 
 def load_model(path: str | Path, *, key: bytes | None = None) -> LoadedModel:
-    """Load a model this platform wrote; refuse (ModelError) anything else BEFORE unpickling.
+    """Load a model folder this platform wrote; refuse (ModelError) anything else BEFORE unpickling.
 
-    Checks, in order: the folder and its two files exist; the metadata is this format and
-    version; the pickle's sha256 is the recorded one; the signature verifies under the platform
-    key. A model of another `FEATURES_VERSION` is refused (its inputs would mean something else);
+    Checks, in order: the folder and its two files exist; then as `open_model`.
+    """
+    stored = read_folder(path)
+    return open_model(stored, key=key, path=Path(stored.metadata_source).parent)
+
+
+def open_model(stored: StoredModel, *, key: bytes | None = None, path: Path | None = None) -> LoadedModel:
+    """Open a stored model this platform wrote; refuse (ModelError) anything else BEFORE unpickling.
+
+    Checks, in order: the metadata is this format and version; the pickle's sha256 is the
+    recorded one; the signature verifies under the platform key (`planner.model_store.verify`).
+    A model of another `FEATURES_VERSION` is refused (its inputs would mean something else);
     other library versions only warn (`ModelVersionWarning`).
     """
-    folder = Path(path)
-    if folder.is_file() and folder.name in (MODEL_FILE, METADATA_FILE):
-        folder = folder.parent
-    meta_path, blob_path = folder / METADATA_FILE, folder / MODEL_FILE
-    if not folder.is_dir():
-        raise ModelError(f"{folder}: no such model folder")
-    try:
-        document = json.loads(meta_path.read_text(encoding="utf-8"))
-        blob = blob_path.read_bytes()
-    except FileNotFoundError as exc:
-        raise ModelError(f"{exc.filename}: missing; a model folder holds {MODEL_FILE} and "
-                         f"{METADATA_FILE}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ModelError(f"{meta_path}: unreadable model metadata ({exc})") from None
-    if not isinstance(document, dict) or document.get("format") != MODEL_FORMAT:
-        raise ModelError(f"{meta_path}: not an explicable model (format {document.get('format')!r})"
-                         if isinstance(document, dict) else f"{meta_path}: not an explicable model")
-    if document.get("format_version") != MODEL_FORMAT_VERSION:
-        raise ModelError(f"{meta_path}: model format version {document.get('format_version')!r}, this "
-                         f"platform reads version {MODEL_FORMAT_VERSION}")
-    signature = document.pop("signature", None)
-    if document.get("model_sha256") != hashlib.sha256(blob).hexdigest():
-        raise ModelError(f"{blob_path}: is not the pickle this model's metadata records (sha256 "
-                         "differs): refusing to load a modified or foreign file")
-    if not isinstance(signature, dict) or signature.get("algorithm") != "hmac-sha256":
-        raise ModelError(f"{meta_path}: unsigned model: refusing to load it")
-    signing_key = key if key is not None else platform_key(create=False)
-    if not hmac.compare_digest(str(signature.get("value", "")), _sign(document, signing_key)):
-        if signature.get("key_id") != _key_id(signing_key):
-            raise ModelError(f"{meta_path}: signed by another installation (key id "
-                             f"{signature.get('key_id')}, this one is {_key_id(signing_key)}): "
-                             "refusing to load a model this platform did not write")
-        raise ModelError(f"{meta_path}: signature does not verify: the metadata was modified")
-    metadata = ModelMetadata.from_dict(document, str(meta_path))
+    verified = verify(stored, key=key)
+    metadata = ModelMetadata.from_dict(verified.document, stored.metadata_source)
     if metadata.features_version != FEATURES_VERSION:
-        raise ModelError(f"{meta_path}: trained on features version {metadata.features_version}, this "
-                         f"platform computes version {FEATURES_VERSION}: retrain on fresh features")
-    _warn_versions(metadata, str(meta_path))
-    estimator = pickle.loads(blob)  # verified above: the platform wrote these bytes
-    return LoadedModel(estimator, metadata, folder)
+        raise ModelError(f"{stored.metadata_source}: trained on features version {metadata.features_version}, "
+                         f"this platform computes version {FEATURES_VERSION}: retrain on fresh features")
+    _warn_versions(metadata, stored.metadata_source)
+    return LoadedModel(verified.unpickle(), metadata, path)
 
 
 def _warn_versions(metadata: ModelMetadata, source: str) -> None:
@@ -480,7 +408,7 @@ def check_human_model(metadata: ModelMetadata, human_text: str, allow_mismatch: 
                       warn: bool = True) -> str | None:
     """Check that a model was trained against this M_H text.
 
-    Raises ModelError on a mismatch unless `allow_mismatch`. Returns None when all is well, else
+    Raises `ModelMismatch` (a ModelError) on a mismatch unless `allow_mismatch`. Returns None when all is well, else
     the message of the reduced guarantee (model names no M_H, or an allowed mismatch), which is
     also issued as a `ModelWarning` unless `warn=False` (CLIs print it themselves, one line).
     """
@@ -491,12 +419,10 @@ def check_human_model(metadata: ModelMetadata, human_text: str, allow_mismatch: 
     elif metadata.human_model_hash == current:
         return None
     elif not allow_mismatch:
-        raise ModelError(f"the model was trained against M_H sha256 {metadata.human_model_hash[:12]}..., "
-                         f"not this M_H (sha256 {current[:12]}...): retrain on features of this M_H, "
-                         "or pass --allow-model-mismatch")
+        raise ModelMismatch(metadata.human_model_hash, current)
     else:
         message = (f"using a model trained against M_H sha256 {metadata.human_model_hash[:12]}... with "
-                   f"another M_H (sha256 {current[:12]}...), as --allow-model-mismatch asks")
+                   f"another M_H (sha256 {current[:12]}...), as allowed")
     if warn:
         warnings.warn(message, ModelWarning, stacklevel=2)
     return message

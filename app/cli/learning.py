@@ -145,6 +145,7 @@ def train_command(
     from planner.features import read_features
     from planner.learning import (
         FEATURES_VERSION,
+        ModelTargetExists,
         check_model_target,
         make_metadata,
         save_model,
@@ -156,7 +157,10 @@ def train_command(
     if table.features_version != FEATURES_VERSION:
         fail(f"{features}: features_version {table.features_version}, this platform computes "
              f"{FEATURES_VERSION}: recompute them with `explicable features`")
-    check_model_target(output, overwrite=force)
+    try:
+        check_model_target(output, overwrite=force)
+    except ModelTargetExists as exc:
+        fail(f"{exc.folder}: folder exists and is not empty (use --force to replace a model)")
     report = train(table.X, table.y, table.groups, folds=folds, seed=seed, n_jobs=jobs)
     metadata = make_metadata(report, training_hash=training_set_hash(table.X, table.y, table.groups),
                              human_hash=table.human_model_hash, features_version=table.features_version)

@@ -71,7 +71,7 @@ def search_command(
     """Reconciliation search: every loopless M_R plan of cost <= C, most explicable first.
 
     With --json: JSON lines, one per improvement, then the final one (see the module docstring)."""
-    from planner.learning import FEATURE_COLUMNS, check_human_model, load_model
+    from planner.learning import FEATURE_COLUMNS, ModelMismatch, check_human_model, load_model
     from planner.mapping import resolve_mapping
     from planner.pddl import load_domain, load_problem
     from planner.reconcile import Budget, prepare, reconcile, score_plan
@@ -85,8 +85,12 @@ def search_command(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         loaded = load_model(model)
-        note = check_human_model(loaded.metadata, human.read_text(encoding="utf-8"), allow_model_mismatch,
-                                 warn=False)
+        try:
+            note = check_human_model(loaded.metadata, human.read_text(encoding="utf-8"), allow_model_mismatch,
+                                     warn=False)
+        except ModelMismatch as exc:
+            fail(f"the model was trained against M_H sha256 {exc.trained[:12]}..., not this M_H (sha256 "
+                 f"{exc.current[:12]}...): retrain on features of this M_H, or pass --allow-model-mismatch")
     for w in caught:
         warn(str(w.message))
     if note is not None:

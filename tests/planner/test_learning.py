@@ -21,6 +21,7 @@ from planner.learning import (
     ALGORITHMS,
     FEATURES_VERSION,
     LearningError,
+    ModelMismatch,
     ModelVersionWarning,
     ModelWarning,
     check_human_model,
@@ -264,9 +265,11 @@ def test_check_human_model():
                                grids=small_grids()), training_hash="x", human_hash=human_model_hash(text))
     assert check_human_model(meta, text, False) is None
     assert check_human_model(meta, text.replace("\n", "\r\n"), False) is None  # line endings
-    with pytest.raises(ModelError, match="--allow-model-mismatch"):
+    with pytest.raises(ModelMismatch, match="allow the mismatch") as refused:
         check_human_model(meta, text + " ", False)
-    with pytest.warns(ModelWarning, match="allow-model-mismatch"):
+    assert "--" not in str(refused.value)  # the library names no CLI flag; the CLI translates
+    assert (refused.value.trained, refused.value.current) == (human_model_hash(text), human_model_hash(text + " "))
+    with pytest.warns(ModelWarning, match="as allowed"):
         assert check_human_model(meta, text + " ", True) is not None
     anonymous = type(meta)(**{**meta.__dict__, "human_model_hash": None})
     with pytest.warns(ModelWarning, match="names no M_H"):
