@@ -34,12 +34,6 @@ class ActionMapping:
         """A human ground action in the shared vocabulary: human names are the vocabulary."""
         return step
 
-    def human_to_robot(self) -> dict[str, tuple[str, ...]]:
-        out: dict[str, list[str]] = {}
-        for r, h in sorted(self.robot_to_human.items()):
-            out.setdefault(h, []).append(r)
-        return {h: tuple(rs) for h, rs in out.items()}
-
     def for_human(self, human: Domain) -> ActionMapping:
         """The mapping restricted to entries whose human schema exists in `human`.
 

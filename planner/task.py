@@ -65,13 +65,6 @@ class Task:
         """The atoms true in `state`, in atom order."""
         return [self.atoms[i] for i in iter_bits(state)]
 
-    def state_of(self, atoms: list[str] | set[str]) -> int:
-        """The bitset of the named atoms (names as in `atoms`)."""
-        s = 0
-        for a in atoms:
-            s |= 1 << self.atom_index[a]
-        return s
-
     def action(self, name: str) -> GroundAction | None:
         i = self.action_index.get(name)
         return None if i is None else self.actions[i]
