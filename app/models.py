@@ -26,6 +26,7 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -116,6 +117,10 @@ class StudyVersion(Base):
     # The study.toml [train] / [test] texts: phase -> "consent" | "instructions" -> text.
     phase_texts: Mapped[dict[str, Any]] = mapped_column(default=dict, server_default="{}")
     source_path: Mapped[str] = mapped_column(Text)
+    # wording.toml as imported ("" without one) and its [predicates] as [predicate, template]
+    # pairs in file order (revision 0002).
+    wording_text: Mapped[str] = mapped_column(Text, default="", server_default="")
+    wording: Mapped[list[Any]] = mapped_column(default=list, server_default=text("'[]'"))
     imported_at: Mapped[datetime] = mapped_column(default=utcnow)
 
     study: Mapped[Study] = relationship(back_populates="versions")

@@ -8,13 +8,15 @@ Layout (documented for researchers in README.md, "Study packages"):
     human.pddl           M_H as the domain modeller wrote it before the questionnaire
     mapping.toml         M_H action schema -> M_R schema(s)            (optional: identity)
     questionnaire.toml   [[questions]] with the M_H edits of each answer  (optional: none)
+    wording.toml         [predicates] sentence templates for participants (optional: generic)
     problems/train/*.pddl, problems/test/*.pddl   the split is the folder
     plans/*.plan         candidate robot plans, `<problem>.<label>.plan`, IPC format (optional)
 
 `load_study` checks everything a study run would otherwise trip over later: both models and every
 problem parse (problems against both models), the mapping names real schemas, every answer's
-edits apply to the base M_H (alone, and together with every answer of every other question), and
-every shipped plan is a valid M_R plan of its problem. Faults raise `StudyError` naming the file
+edits apply to the base M_H (alone, and together with every answer of every other question), every
+wording template names a real predicate and only its arguments, and every shipped plan is a valid
+M_R plan of its problem. Faults raise `StudyError` naming the file
 (and the question for questionnaire faults) or `PDDLError` with file, line and column.
 """
 
@@ -38,6 +40,7 @@ from planner.pddl.parser import parse_domain, parse_problem
 from planner.plans import parse_plan
 from planner.questionnaire import Question, answer_edits, human_schemas, parse_questionnaire
 from planner.validate import validate
+from planner.wording import WORDING_FILE, parse_wording
 
 __all__ = [
     "CandidatePlan", "DEFAULT_SETTINGS", "PHASE_SETTING_KEYS", "PHASE_TEXT_KEYS", "PhaseSettings", "RENDERERS",
@@ -138,6 +141,9 @@ class Study:
     plans: tuple[CandidatePlan, ...]
     # Published answer counts (questionnaire.toml `reference_tally`): question id -> option -> n.
     reference_tally: Mapping[str, Mapping[str, int]] = field(default_factory=lambda: MappingProxyType({}))
+    # wording.toml: predicate -> sentence template, in the order facts are listed to participants.
+    wording: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    wording_text: str = ""
     # [train] / [test] texts as written: phase -> "consent" | "instructions" -> text.
     phase_texts: Mapping[str, Mapping[str, str]] = field(default_factory=lambda: MappingProxyType({}))
 
@@ -193,6 +199,10 @@ def load_study(path: str | Path) -> Study:
     mapping_text = read_text(m_path) if m_path.exists() else ""
     mapping = _mapping(mapping_text, m_path, robot, human, questions)
 
+    w_path = root / WORDING_FILE
+    wording_text = read_text(w_path) if w_path.exists() else ""
+    wording = parse_wording(parse_toml(wording_text, w_path), w_path, (robot, human))
+
     problems = _problems(root / "problems", robot, human)
     plans = _plans(root / "plans", robot, problems)
 
@@ -205,7 +215,7 @@ def load_study(path: str | Path) -> Study:
         robot_text=robot_text, human_text=human_text, robot=robot, human=human,
         mapping=mapping, mapping_text=mapping_text, problems=problems,
         questionnaire=questions, questionnaire_text=q_text, plans=plans,
-        reference_tally=questionnaire.reference_tally,
+        reference_tally=questionnaire.reference_tally, wording=wording, wording_text=wording_text,
         phase_texts=MappingProxyType({k: MappingProxyType(v) for k, v in phase_texts.items()}),
     )
 

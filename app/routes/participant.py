@@ -32,7 +32,7 @@ from app.schemas import LabelSaved, StepShownAck
 from app.security import anonymous_id, check_form_token, issue_form_token, new_secret
 from app.services import flow, offer
 from app.services.phase import phase_view
-from app.services.wording import describe_action, describe_atom, phrase_order
+from app.services.wording import describe_action, describe_atom, phrase_order, phrasebook_of
 from app.templating import is_htmx, render
 
 router = APIRouter()
@@ -204,6 +204,7 @@ def _plan_context(session: Session, study: Study, participant: Participant, assi
     version = _version(session, participant)
     plan = assignment.plan
     renderer = renderer_name(version)
+    words = phrasebook_of(version)
     shown = {r.step: r for r in session.scalars(select(StepShown).where(StepShown.assignment_id == assignment.id))}
     labels = {r.step: r.value for r in session.scalars(select(Label).where(Label.assignment_id == assignment.id))}
     frames = plan.animation["steps"]
@@ -212,8 +213,8 @@ def _plan_context(session: Session, study: Study, participant: Participant, assi
     rows = [{
         "step": k, "action": frame["action"], "words": describe_action(frame["action"]),
         "shown": k in shown, "label": labels.get(k),
-        "added": [describe_atom(a, renderer) for a in frame["added"]],
-        "deleted": [describe_atom(a, renderer) for a in frame["deleted"]],
+        "added": [describe_atom(a, words) for a in frame["added"]],
+        "deleted": [describe_atom(a, words) for a in frame["deleted"]],
     } for k, frame in enumerate(frames, start=1)]
     next_unshown = next((r["step"] for r in rows if not r["shown"]), None)
     progress = _progress(session, participant)
@@ -224,11 +225,11 @@ def _plan_context(session: Session, study: Study, participant: Participant, assi
         "study": study, "version": version, "assignment": assignment, "plan": plan, "rows": rows,
         "renderer": renderer, "next_unshown": next_unshown, "progress": progress, "position": position,
         "focus_step": focus_step,
-        "initial_words": [describe_atom(a, renderer) for a in sorted(
-            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(renderer))],
-        "static_words": [describe_atom(a, renderer) for a in plan.animation["initial"]
+        "initial_words": [describe_atom(a, words) for a in sorted(
+            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(words))],
+        "static_words": [describe_atom(a, words) for a in plan.animation["initial"]
                          if _predicate(a) not in fluents],
-        "goal_words": [describe_atom(a, renderer) for a in plan.animation["goal"]],
+        "goal_words": [describe_atom(a, words) for a in plan.animation["goal"]],
         "all_labelled": all(r["label"] is not None for r in rows),
         "player": {
             "renderer": renderer, "initial": plan.animation["initial"], "goal": plan.animation["goal"],

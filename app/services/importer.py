@@ -69,6 +69,8 @@ def content_hash(package: StudyPackage) -> str:
     }
     if package.phase_texts:
         content["phase_texts"] = _phase_texts(package)
+    if package.wording_text:  # only then: a package without wording.toml keeps the hash it had
+        content["wording"] = package.wording_text
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
 
@@ -133,6 +135,8 @@ def import_package(session: Session, package: StudyPackage) -> ImportResult:
         questionnaire=questionnaire_json(package),
         phase_texts=_phase_texts(package),
         source_path=str(package.root),
+        wording_text=package.wording_text,
+        wording=[[predicate, template] for predicate, template in package.wording.items()],
     )
     session.add(version)
     session.flush()

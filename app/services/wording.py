@@ -1,62 +1,25 @@
 """Atoms and actions in words, for participants who do not read PDDL.
 
-Each study renderer may bring a phrasebook (predicate -> sentence template, `{0}` the first
-argument); any predicate without one is worded generically ("car1 at lane2", "light on: car1").
+The words are study data: each study package may bring a phrasebook (`wording.toml`, predicate
+-> sentence template, `{0}` the first argument; checked by `planner.wording` when the study
+loads), stored with the study version. Any predicate without a template is worded generically
+("car1 at lane2", "light on: car1").
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Mapping
 
-CAR = {
-    "autonomous": "{0} is the autonomous car",
-    "policecar": "{0} is a police car",
-    "at": "{0} is at {1} in lane {2}",
-    "next": "{1} comes after {0}",
-    "leftof": "lane {0} is left of lane {1}",
-    "occupied": "{0} in lane {1} is blocked",
-    "hazard": "hazard at {0} in lane {1}",
-    "pedestrian": "a pedestrian at {0}, lane {1}",
-    "besideemergency": "{0} in lane {1} is beside an emergency vehicle",
-    "speedlimit": "low speed limit at {0} in lane {1}",
-    "parkingspot": "free parking space at {0} in lane {1}",
-    "stopallowed": "stopping is allowed at {0} in lane {1}",
-    "leftlighton": "{0}'s left turn signal is on",
-    "rightlighton": "{0}'s right turn signal is on",
-    "squeezingleft": "{0} is a third of the way into the lane on its left",
-    "squeezingleft2": "{0} is two thirds of the way into the lane on its left",
-    "squeezingright": "{0} is a third of the way into the lane on its right",
-    "squeezingright2": "{0} is two thirds of the way into the lane on its right",
-    "slow": "{0} is driving slowly",
-    "stopped": "{0} is stopped",
-    "stopsign": "stop sign at {0} in lane {1}",
-    "straight": "straight on from {0} ({1}) leads to {2} ({3})",
-    "leftturn": "turning left from {0} ({1}) leads to {2} ({3})",
-    "rightturn": "turning right from {0} ({1}) leads to {2} ({3})",
-    "waiting1": "{0} has waited at the stop sign once",
-    "waiting2": "{0} has waited at the stop sign twice",
-    "waiting3": "{0} has waited at the stop sign three times",
-    "clock": "the time is {0}",
-    "nexttick": "{1} comes after {0}",
-    "clearedfor": "from {1} on, every car with priority over {0} has crossed",
-    "crossesat": "{0} crosses at {1}",
-}
+from app.models import StudyVersion
 
-DELIVERY = {
-    "robotat": "the robot is in the {0}",
-    "holding": "the robot holds {0}",
-    "onplace": "{0} stands on the {1}",
-    "on": "{0} is on top of {1}",
-    "path": "the robot can drive from the {0} to the {1}",
-    "placeat": "{0} is in the {1}",
-    "tray": "{0} is the robot's tray",
-    "emptyplace": "nothing is on the {0}",
-    "inplace": "{0} is in the stack on the {1}",
-    "clear": "nothing is on top of {0}",
-    "handempty": "the robot's gripper is empty",
-}
+#: predicate -> sentence template, in the order facts are listed.
+Phrasebook = Mapping[str, str]
 
-PHRASEBOOKS: dict[str, dict[str, str]] = {"generic": {}, "car": CAR, "delivery": DELIVERY}
+
+def phrasebook_of(version: StudyVersion) -> dict[str, str]:
+    """The study version's phrasebook, as imported from its wording.toml (empty without one)."""
+    return {predicate: template for predicate, template in (version.wording or [])}
 
 
 def _split(atom: str) -> tuple[bool, str, list[str]]:
@@ -73,9 +36,10 @@ def humanize(name: str) -> str:
     return re.sub(r"[-_]+", " ", name).strip()
 
 
-def describe_atom(atom: str, renderer: str = "generic") -> str:
+def describe_atom(atom: str, phrasebook: Phrasebook) -> str:
+    """One atom (or negated atom) as a sentence: the phrasebook's template, else generic words."""
     negated, predicate, args = _split(atom)
-    template = PHRASEBOOKS.get(renderer, {}).get(predicate)
+    template = phrasebook.get(predicate)
     if template is not None:
         try:
             sentence = template.format(*args)
@@ -99,12 +63,12 @@ def describe_action(action: str) -> str:
     return f"{humanize(name)}({', '.join(args)})" if args else humanize(name)
 
 
-def phrase_order(renderer: str):  # type: ignore[no-untyped-def]
+def phrase_order(phrasebook: Phrasebook) -> Callable[[str], tuple[int, str]]:
     """Sort key listing atoms in the phrasebook's order (the facts a participant needs first)."""
-    book = list(PHRASEBOOKS.get(renderer, {}))
+    position = {predicate: i for i, predicate in enumerate(phrasebook)}
 
     def key(atom: str) -> tuple[int, str]:
         _, predicate, _ = _split(atom)
-        return (book.index(predicate) if predicate in book else len(book), atom)
+        return (position.get(predicate, len(position)), atom)
 
     return key

@@ -84,6 +84,8 @@ class TinyStudy:
     questionnaire_text: str
     plans: tuple[TinyPlan, ...] = field(default=())
     phase_texts: dict[str, dict[str, str]] = field(default_factory=dict)
+    wording: dict[str, str] = field(default_factory=dict)
+    wording_text: str = ""
 
 
 BASE_PLAN = ("pick box depot", "move depot yard", "move yard dock", "drop box dock")

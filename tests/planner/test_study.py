@@ -191,6 +191,16 @@ def test_small_study_loads(tmp_path: Path) -> None:
     ({"plans/notes.txt": "hello"}, "plans/ holds only"),
     ({"problems/lane-3.pddl": PROBLEM.format(name="lane-3")}, "problems go in problems/train/ or problems/test/"),
     ({"problems/test/lane-1.pddl": PROBLEM.format(name="lane-1")}, "'lane-1' already exists in another split"),
+    ({"wording.toml": '[predicates]\nat = "{0} is at {1}"\n'},
+     "wording.toml: [predicates] at: '{1}' but the predicate has 1 argument(s) ({0} to {0})"),
+    ({"wording.toml": '[predicates]\nfly = "it flies"\n'},
+     "wording.toml: [predicates] fly: no predicate 'fly' in robot.pddl or human.pddl"),
+    ({"wording.toml": '[predicates]\nlight = "{name} is lit"\n'},
+     "wording.toml: [predicates] light: '{name}' is not an argument field"),
+    ({"wording.toml": '[predicates]\nat = "{0 is here"\n'}, "wording.toml: [predicates] at: "),
+    ({"wording.toml": '[predicates]\nat = ""\n'}, "wording.toml: [predicates] at: the template must be a non-empty"),
+    ({"wording.toml": '[words]\nat = "x"\n'}, "wording.toml: unknown key(s) words"),
+    ({"wording.toml": '[predicates\n'}, "wording.toml: "),
 ])
 def test_bad_packages_are_study_errors(tmp_path: Path, files: dict[str, str], message: str) -> None:
     root = make_study(tmp_path / "lane", **files)
@@ -217,6 +227,14 @@ def test_pddl_faults_keep_their_position(tmp_path: Path) -> None:
     assert "undefined predicate 'att'" in str(info.value)
 
 
+def test_wording_is_read_in_file_order(tmp_path: Path) -> None:
+    wording = '[predicates]\nnext = "{1} comes after {0}"\nat = "the car is at {0}"\nlight = "the light is on"\n'
+    study = load_study(make_study(tmp_path / "lane", **{"wording.toml": wording}))
+    assert list(study.wording.items()) == [("next", "{1} comes after {0}"), ("at", "the car is at {0}"),
+                                           ("light", "the light is on")]
+    assert study.wording_text == wording
+
+
 def test_optional_files_may_be_absent(tmp_path: Path) -> None:
     root = make_study(tmp_path / "lane")
     for name in ("mapping.toml", "questionnaire.toml"):
@@ -224,6 +242,7 @@ def test_optional_files_may_be_absent(tmp_path: Path) -> None:
     shutil.rmtree(root / "plans")
     study = load_study(root)
     assert study.questionnaire == () and study.plans == () and study.mapping.robot_to_human == {}
+    assert dict(study.wording) == {} and study.wording_text == ""
     assert reference_human(study) == (study.human, ())
 
 
