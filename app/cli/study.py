@@ -157,9 +157,12 @@ def study_export(
         if study is None:
             fail(f"{slug}: no such study in {redact(settings.database_url)}")
         result = export_study(session, study, include_unsubmitted=include_unsubmitted)
-    output.write_text(result.labels_csv, encoding="utf-8")
-    if answers is not None:
-        answers.write_text(result.answers_csv, encoding="utf-8")
+    try:
+        output.write_text(result.labels_csv, encoding="utf-8")
+        if answers is not None:
+            answers.write_text(result.answers_csv, encoding="utf-8")
+    except OSError as exc:
+        fail(f"{exc.filename}: cannot write ({exc.strerror})")
     summary = {"slug": slug, "labels": str(output), "label_rows": result.label_rows,
                "answers": str(answers) if answers else None, "answer_rows": result.answer_rows,
                "participants": result.participants}

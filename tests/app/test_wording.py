@@ -36,8 +36,8 @@ def test_the_plan_page_words_facts_with_the_study_s_own_phrasebook(settings: Set
     import_into(settings, dataclasses.replace(tiny_study(), wording=wording, wording_text="[predicates]\n"))
     page = Walker(client, pid="reader").first_plan()
     assert page.status_code == 200
-    initial = re.search(r'id="initial-facts">(.*?)</ul>', page.text, re.S)
-    goal = re.search(r'id="goal-facts">(.*?)</ul>', page.text, re.S)
+    initial = re.search(r'id="initial-facts"[^>]*>(.*?)</ul>', page.text, re.S)
+    goal = re.search(r'id="goal-facts"[^>]*>(.*?)</ul>', page.text, re.S)
     assert initial and goal
     facts = [html.unescape(f) for f in re.findall(r"<li>(.*?)</li>", initial.group(1))]
     # The phrasebook's sentences, in its order (item-at before at), then the generic wording.

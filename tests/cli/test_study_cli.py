@@ -169,3 +169,5 @@ def test_study_export_writes_labels_and_answers(env: dict[str, str], tmp_path: P
     assert out.read_text().startswith("problem,plan_id,participant,step,action,label,")
     assert answers.read_text().startswith("participant,question,answer")
     assert run(env, "study", "export", "nope", "-o", str(out))[0] == 2
+    code, _, err = run(env, "study", "export", "car", "-o", str(tmp_path / "missing" / "LABELS.csv"))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "missing/LABELS.csv: cannot write" in err
