@@ -49,6 +49,12 @@ class Settings(BaseSettings):
     # SQLite waits this long for another writer before giving up (PRAGMA busy_timeout).
     sqlite_busy_timeout_ms: int = Field(default=15_000, ge=0)
 
+    # Console logins: refused attempts allowed per account and per client address in the window,
+    # after which logins are refused until the window has moved on.
+    login_failures_per_account: int = Field(default=5, ge=1)
+    login_failures_per_address: int = Field(default=20, ge=1)
+    login_window_seconds: int = Field(default=15 * 60, ge=1)
+
     @model_validator(mode="after")
     def _defaults_and_secrets(self) -> Settings:
         if not self.database_url:

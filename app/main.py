@@ -18,7 +18,7 @@ from app.config import Settings, get_settings, project_root
 from app.db import database_reachable, make_engine, make_session_factory
 from app.deps import NoSession
 from app.errors import AppError
-from app.routes import participant
+from app.routes import admin, participant
 from app.schemas import ErrorBody, Health
 from app.templating import is_htmx, render
 
@@ -90,6 +90,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return response
 
     app.include_router(participant.router)
+    admin.register(app)
     app.mount("/static", StaticFiles(directory=str(project_root() / "static")), name="static")
     return app
 

@@ -304,3 +304,95 @@ class QuestionnaireAnswer(Base):
     question_id: Mapped[str] = mapped_column(String(100))
     value: Mapped[str] = mapped_column(String(100))
     answered_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+# --- the researchers' and admins' console (accounts, sessions, human-model versions) -----------
+
+
+class User(Base):
+    """A researcher or admin of the console (participants have no account).
+
+    `role`: a researcher reads every study and exports; an admin also changes studies. Accounts
+    are disabled, never deleted, so that approvals keep naming who made them.
+    """
+
+    __tablename__ = "users"
+    __table_args__ = (CheckConstraint("role IN ('admin', 'researcher')", name="role"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    email: Mapped[str] = mapped_column(String(254), unique=True)
+    password_hash: Mapped[str] = mapped_column(String(200))
+    role: Mapped[str] = mapped_column(String(20))
+    is_active: Mapped[bool] = mapped_column(default=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    disabled_at: Mapped[datetime | None]
+    last_login_at: Mapped[datetime | None]
+
+
+class AdminSession(Base):
+    """A console login. The cookie holds a random token; only its sha256 is stored, so a copy of
+    the database does not let anyone in."""
+
+    __tablename__ = "admin_sessions"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"), index=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    expires_at: Mapped[datetime]
+
+
+class LoginFailure(Base):
+    """One refused login, counted per account and per client address by the rate limits."""
+
+    __tablename__ = "login_failures"
+    __table_args__ = (
+        Index("ix_login_failures_email_at", "email", "at"),
+        Index("ix_login_failures_address_at", "address", "at"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    email: Mapped[str] = mapped_column(String(254))
+    address: Mapped[str] = mapped_column(String(64))
+    at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class HumanModelVersion(Base):
+    """An approved M_H of a study, with where it came from. Rows are only ever inserted: the ORM
+    refuses updates and deletes (see `_immutable`), and everything downstream names the number.
+
+    `tallies` is question id -> option value -> count of the answers counted; `winners` the kept
+    answers (question id -> option value) whose edits made `pddl` from the base M_H of
+    `study_version_id`.
+    """
+
+    __tablename__ = "human_model_versions"
+    __table_args__ = (UniqueConstraint("study_id", "number"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="RESTRICT"))
+    number: Mapped[int]
+    parent_id: Mapped[int | None] = mapped_column(ForeignKey("human_model_versions.id", ondelete="RESTRICT"))
+    study_version_id: Mapped[int] = mapped_column(ForeignKey("study_versions.id", ondelete="RESTRICT"))
+    pddl: Mapped[str] = mapped_column(Text)
+    sha256: Mapped[str] = mapped_column(String(64))
+    threshold: Mapped[float]
+    kept: Mapped[list[Any]]
+    dropped: Mapped[list[Any]]
+    winners: Mapped[dict[str, Any]]
+    tallies: Mapped[dict[str, Any]]
+    answers_counted: Mapped[int]
+    participants_counted: Mapped[int]
+    approved_by_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"))
+    approved_by: Mapped[str] = mapped_column(String(254))
+    approved_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+def _immutable(mapper: Any, connection: Any, target: HumanModelVersion) -> None:
+    raise ValueError(f"human-model version {target.number} is immutable: approve a new version instead")
+
+
+from sqlalchemy import event  # noqa: E402
+
+event.listen(HumanModelVersion, "before_update", _immutable)
+event.listen(HumanModelVersion, "before_delete", _immutable)
