@@ -47,6 +47,7 @@ def main() -> None:
 from app.cli import study as _study  # noqa: E402,F401
 from app.cli import distance as _distance  # noqa: E402,F401
 from app.cli import db as _db  # noqa: E402,F401
+from app.cli import user as _user  # noqa: E402,F401
 from app.cli import serve as _serve  # noqa: E402,F401
 from app.cli import planning as _planning  # noqa: E402,F401
 from app.cli import search as _search  # noqa: E402,F401

@@ -31,11 +31,11 @@ _SAVE_HELP = ("Write the M_H used, as PDDL, to this file: give it to `explicable
 
 
 def _current_human(study: Any, path: Path | None, reference: bool,
-                   save: Path | None) -> tuple[Domain | None, str | None]:
+                   save: Path | None, version: int | None = None) -> tuple[Domain | None, str | None]:
     """The M_H to compute against (None, None: the study's base human.pddl) and its text."""
-    if path is not None and reference:
-        fail("--human and --reference-answers are exclusive: give one M_H")
-    domain, text = _human(path)
+    if sum((path is not None, reference, version is not None)) > 1:
+        fail("--human, --human-version and --reference-answers are exclusive: give one M_H")
+    domain, text = _human(path) if version is None else _stored_human(study.slug, version)
     if reference:
         from planner.pddl.printer import print_domain
         from planner.study import reference_human
@@ -62,6 +62,55 @@ def _human(path: Path | None) -> tuple[Domain | None, str | None]:
     return parse_domain(text, str(path)), text
 
 
+def _stored_human(slug: str, number: int) -> tuple[Domain, str]:
+    """Human-model version NUMBER of study SLUG, from DATABASE_URL's database."""
+    from app.cli.database import database_session
+    from app.errors import NotFound
+    from app.services.human_models import get_version
+    from planner.pddl import parse_domain
+
+    with database_session() as session:
+        try:
+            version = get_version(session, slug=slug, number=number)
+        except NotFound as error:
+            fail(error.message)
+    return parse_domain(version.pddl, f"{slug} human-model version {number}"), version.pddl
+
+
+def _labels_of_phase(path: Path, phase: str | None) -> str:
+    """LABELS.csv's text, with only `phase`'s rows when the file has a phase column.
+
+    Labels of the training and the test phase answer different questions (the test phase labels
+    plans made from the trained model); mixing them silently would bias both, so a file holding
+    both is refused unless --phase says which to use.
+    """
+    import csv
+    import io
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        fail(f"{path}: cannot read ({exc.strerror})")
+    reader = csv.DictReader(io.StringIO(text))
+    if reader.fieldnames is None or "phase" not in reader.fieldnames:
+        if phase is not None:
+            fail(f"{path}: has no phase column, so --phase cannot choose; leave --phase out")
+        return text
+    records = list(reader)
+    phases = sorted({r["phase"] for r in records})
+    if phase is None:
+        if len(phases) > 1:
+            fail(f"{path}: holds labels of the {' and '.join(phases)} phases; choose one with --phase")
+        return text
+    if phase not in phases:
+        fail(f"{path}: has no labels of the {phase} phase (it has {', '.join(phases) or 'none'})")
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=reader.fieldnames, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(r for r in records if r["phase"] == phase)
+    return out.getvalue()
+
+
 def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
@@ -75,6 +124,11 @@ def features_command(
     output: Annotated[Path, typer.Option("-o", "--output", help="FEATURES.csv to write.")],
     human: Annotated[Path | None, typer.Option("--human", help=_HUMAN_HELP)] = None,
     reference_answers: Annotated[bool, typer.Option("--reference-answers", help=_REFERENCE_HELP)] = False,
+    human_version: Annotated[int | None, typer.Option(
+        "--human-version", min=1, help="Compute against this approved human-model version of the study, "
+                                       "read from DATABASE_URL's database.")] = None,
+    phase: Annotated[str | None, typer.Option(
+        "--phase", help="Use only this phase's labels (train or test); required when LABELS.csv holds both.")] = None,
     save_human: Annotated[Path | None, typer.Option("--save-human", help=_SAVE_HELP)] = None,
     limit: Annotated[int, typer.Option("--limit", min=1, help="At most this many expected plans a "
                                                                "problem.")] = 1000,
@@ -84,12 +138,14 @@ def features_command(
 ) -> None:
     """Compute (dA, dC, dS) and the score of every labelled (plan, participant) pair."""
     from planner.distances import NoExpectedPlanError
-    from planner.features import FeaturesTimeout, build_features, read_labels, write_features
+    from planner.features import FeaturesTimeout, build_features, parse_labels, write_features
     from planner.study import load_study
 
+    if phase is not None and phase not in ("train", "test"):
+        fail(f"--phase must be train or test, not {phase!r}")
     loaded = load_study(study)
-    human_domain, human_text = _current_human(loaded, human, reference_answers, save_human)
-    rows_in = read_labels(labels)
+    human_domain, human_text = _current_human(loaded, human, reference_answers, save_human, human_version)
+    rows_in = parse_labels(_labels_of_phase(labels, phase), str(labels))
     try:
         rows = build_features(loaded, rows_in, human=human_domain, human_text=human_text, limit=limit,
                               time_limit=time_limit, source=str(labels))
@@ -117,6 +173,7 @@ def features_command(
     if json_output:
         print_json({"output": str(output), "rows": len(rows), "plans": summary,
                     "problems": len({r.problem for r in rows}), "human_model_hash": digest,
+                    "human_version": human_version, "phase": phase,
                     "features_version": rows[0].features_version if rows else None,
                     "incomplete_problems": incomplete})
         return
@@ -125,7 +182,8 @@ def features_command(
         typer.echo(f"{p['plan_id']:<36} {p['action']:7.4f} {p['causal_link']:7.4f} "
                    f"{p['state_sequence']:7.4f} {p['score']:7.4f} {p['participants']:3d}")
     typer.echo(f"{len(rows)} row(s) from {len(summary)} plan(s) written to {output} "
-               f"(M_H sha256 {digest[:12] if digest else '-'}...)")
+               f"(M_H {f'human-model version {human_version}, ' if human_version else ''}"
+               f"sha256 {digest[:12] if digest else '-'}...)")
 
 
 @cli.command("train")

@@ -6,7 +6,7 @@ commands never pay for it.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -14,6 +14,9 @@ from app.cli import cli
 from app.cli.database import database_engine, load_settings, redact
 from app.cli.errors import fail, print_json
 from app.cli.options import JsonOption
+
+if TYPE_CHECKING:
+    from app.config import Settings
 
 
 @cli.command("serve")
@@ -36,8 +39,21 @@ def serve(
              f"{status.head}; run `explicable db upgrade` first")
     host = host or settings.host
     port = port or settings.port
+    _hint_first_admin(settings, f"http://{host}:{port}/admin")
     if json_output:
         print_json({"url": f"http://{host}:{port}/", "database": redact(settings.database_url)})
     else:
         typer.echo(f"Explicable on http://{host}:{port}/ (database {redact(settings.database_url)})")
     uvicorn.run(create_app(settings), host=host, port=port, log_level="info", proxy_headers=True)
+
+
+def _hint_first_admin(settings: Settings, console_url: str) -> None:
+    """Say how to make the first console account when no admin can log in yet (`make run`)."""
+    from app.cli.database import database_session
+    from app.services.accounts import has_active_admin
+
+    with database_session(settings) as session:
+        if has_active_admin(session):
+            return
+    typer.echo(f"No admin account yet: create the first with `explicable user create EMAIL --role admin` "
+               f"(it asks for a password), then log in at {console_url}", err=True)

@@ -1,4 +1,4 @@
-"""`explicable study check|import|phase|export`: study packages (folders under studies/) and the
+"""`explicable study check|import|phase|export|aggregate`: study packages (folders under studies/) and the
 studies the platform runs from them.
 
 `check` works on a package alone (no database); `import`, `phase` and `export` open DATABASE_URL's
@@ -141,36 +141,124 @@ def study_phase(
 @study_app.command("export")
 def study_export(
     slug: Annotated[str, typer.Argument(help="The study, as in its link /s/SLUG.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="LABELS.csv to write.")],
-    answers: Annotated[Path | None, typer.Option("--answers", help="Also write questionnaire answers here.")] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="A folder to write the files into, or FILE.zip.")],
+    phase: Annotated[str | None, typer.Option("--phase", help="Only this phase's participants: train or test.")] = None,
+    version: Annotated[int | None, typer.Option("--version", min=1, help="Only participants of this study "
+                                                                         "version.")] = None,
+    prolific_ids: Annotated[bool, typer.Option(
+        "--prolific-ids", help="Add the Prolific ids to participants.csv (they identify people).")] = False,
     include_unsubmitted: Annotated[bool, typer.Option(
         "--include-unsubmitted", help="Also export labels of plans not submitted (abandoned, lapsed).")] = False,
     json_output: JsonOption = False,
 ) -> None:
-    """Write participants' labels as LABELS.csv (the input of `explicable features`)."""
-    from app.services.export import export_study
-    from app.services.studies import find_study
+    """Export a study's data: participants, assignments, labels, scores, answers, human models.
+
+    Each table as CSV and JSON Lines, with codebook.csv and manifest.json (rows and sha256 per
+    file); labels.csv is the input of `explicable features`. Participants are pseudonymous
+    (P00001...) unless --prolific-ids. Exporting twice gives the same files but for the export
+    time in manifest.json. With --json: the manifest.
+    """
+    import json
+
+    from app.errors import AppError
+    from app.models import utcnow
+    from app.services.export import ExportOptions, build_export
+
+    if phase is not None and phase not in ("train", "test"):
+        fail(f"--phase must be train or test, not {phase!r}")
+    to_zip = output.suffix.lower() == ".zip"
+    if not to_zip and output.exists() and (not output.is_dir() or (
+            any(output.iterdir()) and not (output / "manifest.json").is_file())):
+        fail(f"{output}: exists and is not an export folder; give a new folder or FILE.zip")
+    settings = load_settings()
+    with database_session(settings) as session:
+        try:
+            bundle = build_export(session, slug=slug, options=ExportOptions(
+                phase=phase, version=version, prolific_ids=prolific_ids, include_unsubmitted=include_unsubmitted),
+                now=utcnow())
+        except AppError as error:
+            fail(f"{error.message} ({redact(settings.database_url)})")
+    try:
+        if to_zip:
+            output.parent.mkdir(parents=True, exist_ok=True)
+            output.write_bytes(bundle.zip_bytes())
+        else:
+            bundle.write_directory(output)
+    except OSError as error:
+        fail(f"{output}: cannot write ({error.strerror})")
+    manifest = json.loads(bundle.files["manifest.json"])
+    if json_output:
+        print_json(manifest | {"output": str(output)})
+        return
+    rows = {name: meta["rows"] for name, meta in manifest["files"].items() if name.endswith(".csv")}
+    typer.echo(f"{slug}: {rows['participants.csv']} participants, {rows['labels.csv']} labels, "
+               f"{rows['scores.csv']} scores, {rows['answers.csv']} answers, {rows['human_models.csv']} "
+               f"human-model version(s) -> {output}")
+
+
+@study_app.command("aggregate")
+def study_aggregate(
+    slug: Annotated[str, typer.Argument(help="The study, as in its link /s/SLUG.")],
+    approve: Annotated[bool, typer.Option(
+        "--approve", help="Store the result as the study's next human-model version.")] = False,
+    diff: Annotated[bool, typer.Option("--diff", help="Also print the unified PDDL diff against the base M_H.")] = False,
+    json_output: JsonOption = False,
+) -> None:
+    """Aggregate the questionnaire answers stored in the database into an M_H, as the console does.
+
+    Prints the tally of every question (count and share per option, kept or dropped at the
+    study's threshold), the edits of the kept answers and the changes against the base M_H and
+    the current version. With --approve the M_H is stored as the next human-model version, its
+    approver recorded as cli:USER.
+    """
+    import getpass
+
+    from app.errors import AppError
+    from app.services import human_models
 
     settings = load_settings()
     with database_session(settings) as session:
-        study = find_study(session, slug=slug)
-        if study is None:
-            fail(f"{slug}: no such study in {redact(settings.database_url)}")
-        result = export_study(session, study, include_unsubmitted=include_unsubmitted)
-    try:
-        output.write_text(result.labels_csv, encoding="utf-8")
-        if answers is not None:
-            answers.write_text(result.answers_csv, encoding="utf-8")
-    except OSError as exc:
-        fail(f"{exc.filename}: cannot write ({exc.strerror})")
-    summary = {"slug": slug, "labels": str(output), "label_rows": result.label_rows,
-               "answers": str(answers) if answers else None, "answer_rows": result.answer_rows,
-               "participants": result.participants}
+        try:
+            proposal = human_models.propose(session, slug=slug)
+            stored = None
+            if approve:
+                stored = human_models.approve_proposal(session, slug=slug, reviewed_sha256=None, approver=None,
+                                                       approver_name=f"cli:{getpass.getuser()}")
+        except AppError as error:
+            fail(error.message)
     if json_output:
-        print_json(summary)
-    else:
-        typer.echo(f"{slug}: {result.label_rows} labels from {result.participants} participants -> {output}"
-                   + (f"; {result.answer_rows} answers -> {answers}" if answers else ""))
+        print_json({
+            "slug": slug, "study_version": proposal.study_version, "threshold": proposal.threshold,
+            "answers_counted": proposal.answers_counted, "participants_counted": proposal.participants_counted,
+            "participants_excluded": proposal.participants_excluded, "kept": list(proposal.kept),
+            "dropped": list(proposal.dropped), "winners": proposal.winners,
+            "tallies": {q.id: {o.value: o.count for o in q.options} for q in proposal.questions},
+            "edits": list(proposal.edits), "sha256": proposal.sha256,
+            "diff_base": proposal.diff_base.as_json(),
+            "current_version": proposal.current_version,
+            "diff_current": proposal.diff_current.as_json() if proposal.diff_current else None,
+            "approved_version": stored.number if stored else None,
+        })
+        return
+    typer.echo(f"{slug}: {proposal.answers_counted} answers from {proposal.participants_counted} participants "
+               f"(study version {proposal.study_version}, threshold {proposal.threshold:g})")
+    for q in proposal.questions:
+        cells = ", ".join(f"{o.value} {o.count} ({o.share:.0%})" for o in q.options)
+        verdict = f"kept: {q.winner}" if q.kept else ("dropped" if q.total else "no answers")
+        typer.echo(f"  {q.id:<4} {cells:<44} {verdict}")
+    typer.echo(f"kept {', '.join(proposal.kept) or 'none'}; dropped {', '.join(proposal.dropped) or 'none'}")
+    for line in proposal.diff_base.summary_lines():
+        typer.echo(f"  {line}")
+    if proposal.current_version is not None:
+        same = proposal.diff_current is not None and proposal.diff_current.identical
+        typer.echo(f"against human-model version {proposal.current_version}: "
+                   f"{'identical' if same else 'changed'}")
+    if diff:
+        typer.echo(proposal.diff_base.unified, nl=False)
+    if stored is not None:
+        typer.echo(f"approved as human-model version {stored.number} (sha256 {stored.sha256[:12]}...)")
+    elif not approve:
+        typer.echo("not stored: run again with --approve to make it the next human-model version")
 
 
 def _print_table(slug: str, path: Path, threshold: float, kept: tuple[str, ...], base: bool,

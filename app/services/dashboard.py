@@ -171,7 +171,7 @@ def study_list(session: Session) -> list[StudyRow]:
         .where(Assignment.status == "completed").group_by(Plan.study_version_id, Plan.phase)))
     humans = dict(session.execute(select(HumanModelVersion.study_id,
                                          func.max(HumanModelVersion.number))
-                                  .group_by(HumanModelVersion.study_id)).tuples().all())
+                                  .group_by(HumanModelVersion.study_id)).all())
     rows = []
     for study in session.scalars(select(Study).order_by(Study.slug)):
         version = versions.get(study.id)
@@ -278,7 +278,7 @@ def _participants(session: Session, study: Study) -> tuple[tuple[ParticipantProg
     last_seen = dict(session.execute(
         select(Assignment.participant_id, func.max(StepShown.last_shown_at))
         .join(StepShown, StepShown.assignment_id == Assignment.id)
-        .where(Assignment.participant_id.in_(ids)).group_by(Assignment.participant_id)).tuples().all())
+        .where(Assignment.participant_id.in_(ids)).group_by(Assignment.participant_id)).all())
     rows = []
     for p in people:
         end = p.completed_at or last_seen.get(p.id) or p.consented_at

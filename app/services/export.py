@@ -221,7 +221,7 @@ def build_export(session: Session, *, slug: str, options: ExportOptions, now: da
     if study is None:
         raise NotFound(f"There is no study called {slug!r}.")
     versions = dict(session.execute(select(StudyVersion.id, StudyVersion.number)
-                                    .where(StudyVersion.study_id == study.id)).tuples().all())
+                                    .where(StudyVersion.study_id == study.id)).all())
     if options.version is not None and options.version not in versions.values():
         raise NotFound(f"Study {slug!r} has no version {options.version} (it has "
                        f"{', '.join(str(v) for v in sorted(versions.values()))}).")

@@ -137,7 +137,7 @@ def answer_tallies(session: Session, study: Study, version: StudyVersion) -> tup
     verdict at the study's threshold; with the participants counted and excluded."""
     _human, questions = parsed_package(version)
     responses, excluded = collected_answers(session, study, version)
-    counts = {qid: dict(c) for qid, c in tally(questions, responses).items()}
+    counts = {qid: dict(c) for qid, c in tally(questions, _known(questions, responses)).items()}
     winners = aggregate(questions, counts, version.threshold).winners()
     return _question_tallies(questions, counts, winners), len(responses), excluded
 
@@ -163,6 +163,13 @@ def collected_answers(session: Session, study: Study, version: StudyVersion) -> 
     return list(responses.values()), len(excluded)
 
 
+def _known(questions: tuple[Question, ...], responses: list[dict[str, str]]) -> list[dict[str, str]]:
+    """The answers to questions and options the questionnaire has (the flow accepts no others;
+    rows written by hand or by another tool are left out rather than failing the page)."""
+    options = {q.id: {o.value for o in q.options} for q in questions}
+    return [{k: v for k, v in r.items() if v in options.get(k, ())} for r in responses]
+
+
 def _question_tallies(questions: tuple[Question, ...], counts: dict[str, dict[str, int]],
                       winners: dict[str, str]) -> tuple[QuestionTally, ...]:
     out = []
@@ -181,7 +188,7 @@ def propose(session: Session, *, slug: str) -> Proposal:
     version = _latest_version(session, study)
     human, questions = parsed_package(version)
     responses, excluded = collected_answers(session, study, version)
-    counts = {qid: dict(c) for qid, c in tally(questions, responses).items()}
+    counts = {qid: dict(c) for qid, c in tally(questions, _known(questions, responses)).items()}
     result = aggregate(questions, counts, version.threshold)
     edits = winning_edits(questions, result)
     domain = apply_edits(human, edits)
@@ -253,7 +260,7 @@ def list_versions(session: Session, *, slug: str) -> list[HumanVersionView]:
                            .order_by(HumanModelVersion.number)).all()
     numbers = {r.id: r.number for r in rows}
     study_versions = dict(session.execute(select(StudyVersion.id, StudyVersion.number)
-                                          .where(StudyVersion.study_id == study.id)).tuples().all())
+                                          .where(StudyVersion.study_id == study.id)).all())
     return [_version_view(r, numbers.get(r.parent_id) if r.parent_id else None, study_versions[r.study_version_id])
             for r in rows]
 

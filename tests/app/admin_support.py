@@ -1,0 +1,90 @@
+"""Helpers of the console tests: accounts, a logged-in client, and participants who answer the
+questionnaire as the paper's Table 1 counts (the car study's `reference_tally`)."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+from fastapi.testclient import TestClient
+from webtest_support import Walker, csrf_of
+
+from app.config import Settings
+from app.db import make_engine, make_session_factory, run_write
+from app.models import utcnow
+from app.services import accounts
+from app.services.importer import import_package, load_package
+
+REPO = Path(__file__).resolve().parents[2]
+CAR = REPO / "studies" / "car"
+PASSWORD = "a long enough password"
+
+
+def create_account(settings: Settings, email: str, role: str, password: str = PASSWORD) -> None:
+    engine = make_engine(settings)
+    try:
+        with make_session_factory(engine)() as session:
+            run_write(session, lambda s: accounts.create_user(s, email=email, password=password, role=role,
+                                                              now=utcnow()))
+    finally:
+        engine.dispose()
+
+
+def log_in(client: TestClient, email: str, password: str = PASSWORD) -> Any:
+    page = client.get("/admin/login")
+    return client.post("/admin/login", data={"csrf": csrf_of(page.text), "email": email, "password": password,
+                                             "next": "/admin"})
+
+
+def logged_in(app: Any, email: str) -> TestClient:
+    client = TestClient(app, follow_redirects=False)
+    response = log_in(client, email)
+    assert response.status_code == 303, response.text
+    return client
+
+
+def form_token(client: TestClient) -> str:
+    return csrf_of(client.get("/admin").text)
+
+
+def car_package(tmp_path: Path, *, plans_per_participant: int = 8) -> Any:
+    """The car study, with fewer plans per participant when a test needs many quick participants."""
+    if plans_per_participant == 8:
+        return load_package(CAR)
+    copy = tmp_path / "car"
+    shutil.copytree(CAR, copy)
+    toml = copy / "study.toml"
+    toml.write_text(re.sub(r"plans_per_participant = \d+", f"plans_per_participant = {plans_per_participant}",
+                           toml.read_text()))
+    return load_package(copy)
+
+
+def import_car(settings: Settings, package: Any) -> None:
+    engine = make_engine(settings)
+    try:
+        with make_session_factory(engine)() as session:
+            run_write(session, lambda s: import_package(s, package))
+    finally:
+        engine.dispose()
+
+
+def table1_answers(package: Any, index: int) -> dict[str, str]:
+    """The answers of participant `index` (0-19) such that 20 participants give exactly the
+    reference tally of every question (Table 1: 16/4, 20/0, 9/11, 18/2, 15/5, 17/3, 9/11, 5/15)."""
+    answers = {}
+    for q in package.questionnaire:
+        votes = [o.value for o in q.options for _ in range(package.reference_tally[q.id].get(o.value, 0))]
+        assert len(votes) == 20, (q.id, votes)
+        answers[q.id] = votes[index]
+    return answers
+
+
+def take_part(client: Any, slug: str, pid: str, answers: dict[str, str], label: int = 1) -> Any:
+    """One participant over plain form posts: consent, label every plan, answer `answers`."""
+    walker = Walker(client, slug=slug, pid=pid)
+    page = walker.label_every_plan(walker.first_plan())
+    assert str(page.url).endswith("/questionnaire"), page.url
+    data = {"csrf": csrf_of(page.text)} | {f"q-{qid}": value for qid, value in answers.items()}
+    return walker.follow(client.post(f"/s/{slug}/questionnaire", data=data))
