@@ -72,7 +72,8 @@ def _check_kind(upload: str, info: zipfile.ZipInfo) -> None:
     mode = info.external_attr >> 16
     if stat.S_ISLNK(mode):
         raise PackageRefused(upload, info.filename, "symbolic links are not allowed")
-    if mode and not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+    # Zips made on Windows or by writestr() carry permission bits only (no file type): plain files.
+    if stat.S_IFMT(mode) not in (0, stat.S_IFREG, stat.S_IFDIR):
         raise PackageRefused(upload, info.filename, "only plain files and folders are allowed")
     if info.flag_bits & 0x1:
         raise PackageRefused(upload, info.filename, "encrypted entries are not allowed")
