@@ -25,7 +25,8 @@ def test_production_needs_a_secret(env: dict[str, str]) -> None:
 
 def test_every_database_command_reports_an_unmigrated_database_in_one_line(env: dict[str, str],
                                                                            tmp_path) -> None:  # type: ignore[no-untyped-def]
-    for args in (("study", "phase", "car", "test"), ("study", "export", "car", "-o", str(tmp_path / "L.csv"))):
+    for args in (("study", "phase", "car", "test"), ("study", "export", "car", "-o", str(tmp_path / "out")),
+                 ("study", "aggregate", "car"), ("user", "list")):
         code, out, err = run(env, *args)
         assert code == 2 and out == "", args
         assert len(err.strip().splitlines()) == 1 and "explicable db upgrade" in err, (args, err)

@@ -160,14 +160,24 @@ def test_study_phase_switches_new_participants_to_test_plans(env: dict[str, str]
     assert run(env, "study", "phase", "nope", "test")[0] == 2
 
 
-def test_study_export_writes_labels_and_answers(env: dict[str, str], tmp_path: Path) -> None:
+def test_study_export_writes_every_table_to_a_folder_or_a_zip(env: dict[str, str], tmp_path: Path) -> None:
     run(env, "db", "upgrade")
     run(env, "study", "import", CAR)
-    out, answers = tmp_path / "LABELS.csv", tmp_path / "ANSWERS.csv"
-    code, stdout, _ = run(env, "study", "export", "car", "-o", str(out), "--answers", str(answers), "--json")
-    assert code == 0 and json.loads(stdout)["label_rows"] == 0
-    assert out.read_text().startswith("problem,plan_id,participant,step,action,label,")
-    assert answers.read_text().startswith("participant,question,answer")
-    assert run(env, "study", "export", "nope", "-o", str(out))[0] == 2
-    code, _, err = run(env, "study", "export", "car", "-o", str(tmp_path / "missing" / "LABELS.csv"))
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "missing/LABELS.csv: cannot write" in err
+    folder = tmp_path / "export"
+    code, stdout, _ = run(env, "study", "export", "car", "-o", str(folder), "--json")
+    manifest = json.loads(stdout)
+    assert code == 0 and manifest["files"]["labels.csv"]["rows"] == 0 and manifest["study"] == "car"
+    assert (folder / "labels.csv").read_text().startswith("problem,plan_id,participant,step,action,label,")
+    assert (folder / "answers.csv").read_text().startswith("participant,phase,study_version,question,answer")
+    assert json.loads((folder / "manifest.json").read_text())["files"] == manifest["files"]
+    code, stdout, _ = run(env, "study", "export", "car", "-o", str(tmp_path / "car.zip"), "--phase", "test")
+    assert code == 0 and "0 participants" in stdout and (tmp_path / "car.zip").stat().st_size > 0
+    assert run(env, "study", "export", "nope", "-o", str(folder))[0] == 2
+    assert run(env, "study", "export", "car", "-o", str(folder), "--phase", "later")[0] == 2
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "mine.txt").write_text("keep me")
+    code, _, err = run(env, "study", "export", "car", "-o", str(tmp_path / "notes"))
+    assert code == 2 and "not an export folder" in err
+    (tmp_path / "afile").write_text("")
+    code, _, err = run(env, "study", "export", "car", "-o", str(tmp_path / "afile" / "car.zip"))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "afile/car.zip: cannot write" in err
