@@ -69,8 +69,11 @@
         added: frame ? frame.added : [], deleted: frame ? frame.deleted : []
       });
     } catch (error) {
-      // A renderer fault must not stop labelling: fall back to the generic drawing.
+      // A renderer fault must not stop labelling: fall back to the generic drawing, but never
+      // silently. The console error names the fault; the marker (data-renderer-fallback on the
+      // stage, and a note under it) lets the browser tests fail when a study's drawing breaks.
       if (renderer !== window.ExplicableRenderers.get("generic")) {
+        reportFallback(data.renderer, position, error);
         renderer = window.ExplicableRenderers.get("generic");
         renderer.setup(svg, data);
         draw();
@@ -91,6 +94,20 @@
       reveal(position);
       li.scrollIntoView({ block: "nearest" });
       reportShown(position);
+    }
+  }
+
+  function reportFallback(name, step, error) {
+    console.error("renderer '" + name + "' failed at step " + step + "; showing the generic drawing instead:", error);
+    svg.setAttribute("data-renderer-fallback", name);
+    if (!document.getElementById("renderer-fallback")) {
+      var note = document.createElement("p");
+      note.id = "renderer-fallback";
+      note.className = "renderer-fallback";
+      note.setAttribute("role", "status");
+      note.textContent = "The study's own drawing could not be shown, so a simpler one is used. " +
+        "The list of actions below is complete.";
+      svg.parentNode.insertBefore(note, svg.nextSibling);
     }
   }
 

@@ -212,15 +212,35 @@
   }
 
   /* --- four-way stop --- */
-  var CX = 400, CY = 228, HALF = 62;
+  var CX = 400, CY = 220, HALF = 62;
+  var NEAR = HALF + 36;          // centre of the cell at the stop line (or the first exit cell)
+  var CAR_HALF = 32;             // half the ego car's length with its glow, and a margin
+  var STEP = 64;                 // cell spacing where there is room
+
+  /* Cell spacing along one arm, so that `count` cells fit between NEAR and the picture's edge
+   * (`room`): the approach of the first car test problem (s0 s1 s2, from the south) would
+   * otherwise put the car at s0 below the picture. */
+  function spacing(count, room) {
+    return count > 1 ? Math.min(STEP, (room - NEAR - CAR_HALF) / (count - 1)) : STEP;
+  }
+
+  function clamp(v, size) {
+    /* A car centre kept far enough from the edges (and from the header) to be drawn whole. */
+    return Math.max(34 + CAR_HALF, Math.min(size - CAR_HALF, v));
+  }
+
+  function armRooms() {
+    return { north: CY - 34, south: H - CY, east: W - CX, west: CX };
+  }
 
   function position(lane, seg, approach, exits) {
     /* Where (seg, lane) is on the crossing; null for cells the layout does not know. */
     var dir = lane.split("-")[0], io = lane.split("-")[1];
+    var rooms = armRooms();
     if (io === "in") {
       var k = approach.indexOf(seg);            // 0 = farthest, last = at the stop line
       var depth = k < 0 ? 0 : (approach.length - 1 - k);
-      var d = HALF + 36 + depth * 64;
+      var d = NEAR + depth * spacing(approach.length, rooms[dir] || STEP);
       if (dir === "south") return { x: CX + 31, y: CY + d, angle: -90 };
       if (dir === "north") return { x: CX - 31, y: CY - d, angle: 90 };
       if (dir === "east") return { x: CX + d, y: CY - 31, angle: 180 };
@@ -228,7 +248,7 @@
     }
     if (io === "out") {
       var j = exits.indexOf(seg);
-      var e = HALF + 36 + Math.max(0, j) * 64;
+      var e = NEAR + Math.max(0, j) * spacing(exits.length, rooms[dir] || STEP);
       if (dir === "north") return { x: CX + 31, y: CY - e, angle: -90 };
       if (dir === "south") return { x: CX - 31, y: CY + e, angle: 90 };
       if (dir === "east") return { x: CX + e, y: CY + 31, angle: 0 };
@@ -280,8 +300,9 @@
       var gone = !ego && crosses[name] !== undefined && nowIndex >= crosses[name];
       if (gone) {
         // a car with priority that already crossed: shown faded past the crossing
-        p = { x: CX + (CX - p.x) * 0.15 + (p.angle === 0 ? 260 : p.angle === 180 ? -260 : 0),
-              y: CY + (CY - p.y) * 0.15 + (p.angle === 90 ? 170 : p.angle === -90 ? -170 : 0), angle: p.angle };
+        p = { x: clamp(CX + (CX - p.x) * 0.15 + (p.angle === 0 ? 260 : p.angle === 180 ? -260 : 0), W),
+              y: clamp(CY + (CY - p.y) * 0.15 + (p.angle === 90 ? 170 : p.angle === -90 ? -170 : 0), H),
+              angle: p.angle };
       }
       car(svg, p.x, p.y, { kind: ego ? "ego" : "other", angle: p.angle, faded: gone,
         left: A.has(state, "leftlighton", name), right: A.has(state, "rightlighton", name),
@@ -297,8 +318,9 @@
         S.el("rect", { x: bx - 62, y: by - 18, width: 150, height: 36, rx: 8, "class": "wait-box" }, g);
         S.text("waited", { x: bx - 50, y: by + 5, "class": "axis" }, g);
         for (var i = 0; i < 3; i++) S.el("circle", { cx: bx + 14 + i * 22, cy: by, r: 7, "class": i < waited ? "dot on" : "dot" }, g);
-        if (A.has(state, "stopped", name)) badge(svg, p.x, p.y + 46, "stopped", "bad");
-        else if (A.has(state, "slow", name)) badge(svg, p.x, p.y + 46, "slow", "calm");
+        var below = p.y + 46 > H - 12 ? p.y - 46 : p.y + 46;
+        if (A.has(state, "stopped", name)) badge(svg, p.x, below, "stopped", "bad");
+        else if (A.has(state, "slow", name)) badge(svg, p.x, below, "slow", "calm");
       }
     });
     // clock
