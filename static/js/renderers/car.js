@@ -300,9 +300,10 @@
       var gone = !ego && crosses[name] !== undefined && nowIndex >= crosses[name];
       if (gone) {
         // a car with priority that already crossed: shown faded past the crossing
-        p = { x: clamp(CX + (CX - p.x) * 0.15 + (p.angle === 0 ? 260 : p.angle === 180 ? -260 : 0), W),
-              y: clamp(CY + (CY - p.y) * 0.15 + (p.angle === 90 ? 170 : p.angle === -90 ? -170 : 0), H),
-              angle: p.angle };
+        // straight across, on the far arm's outgoing lane, a little past the crossing
+        var across = { "90": [CX - 31, CY + NEAR + 40], "-90": [CX + 31, CY - NEAR - 40],
+                       "0": [CX + NEAR + 100, CY + 31], "180": [CX - NEAR - 100, CY - 31] }[String(p.angle)];
+        p = { x: clamp(across[0], W), y: clamp(across[1], H), angle: p.angle };
       }
       car(svg, p.x, p.y, { kind: ego ? "ego" : "other", angle: p.angle, faded: gone,
         left: A.has(state, "leftlighton", name), right: A.has(state, "rightlighton", name),
