@@ -82,9 +82,11 @@ def table1_answers(package: Any, index: int) -> dict[str, str]:
 
 
 def take_part(client: Any, slug: str, pid: str, answers: dict[str, str], label: int = 1) -> Any:
-    """One participant over plain form posts: consent, label every plan, answer `answers`."""
+    """One participant over plain form posts: consent, label every action `label`, answer `answers`."""
     walker = Walker(client, slug=slug, pid=pid)
-    page = walker.label_every_plan(walker.first_plan())
+    page = walker.first_plan()
+    while "/plans/" in str(page.url):
+        page = walker.follow(walker.label_and_submit(page, value=label))
     assert str(page.url).endswith("/questionnaire"), page.url
     data = {"csrf": csrf_of(page.text)} | {f"q-{qid}": value for qid, value in answers.items()}
     return walker.follow(client.post(f"/s/{slug}/questionnaire", data=data))
