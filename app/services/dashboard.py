@@ -26,9 +26,12 @@ from app.models import (
     StepShown,
     Study,
     StudyVersion,
+    utcnow,
 )
 from app.services import human_models
 from app.services.agreement import Alpha, nominal_alpha
+from app.services.offer import study_offer
+from planner.study import phase_settings
 
 PHASES = ("train", "test")
 PARTICIPANT_ROWS = 200
@@ -139,20 +142,13 @@ def _latest_versions(session: Session) -> dict[int, StudyVersion]:
 
 
 def _setting(version: StudyVersion, phase: str, key: str) -> int:
-    """A per-phase setting (`[settings.test]`) where the package has one, else the study's."""
-    settings = version.settings
-    by_phase = settings.get(phase)
-    if isinstance(by_phase, dict) and isinstance(by_phase.get(key), int):
-        return int(by_phase[key])
-    return int(settings.get(key) or 0)
+    """A phase's own setting (`[settings.test]`) where the package has one, else the study's."""
+    return int(getattr(phase_settings(version.settings, phase), key))
 
 
-def unavailable_reason(study: Study, plans_in_phase: int) -> str | None:
-    if not study.is_open:
-        return "closed: new participants are turned away"
-    if plans_in_phase == 0:
-        return f"not offered: the {study.current_phase} phase has no plans"
-    return None
+def unavailable_reason(session: Session, study: Study) -> str | None:
+    """Why newcomers are not offered the study (the same answer the study link gives), or None."""
+    return study_offer(session, study=study, now=utcnow()).not_offered_reason
 
 
 def study_list(session: Session) -> list[StudyRow]:
@@ -183,7 +179,7 @@ def study_list(session: Session) -> list[StudyRow]:
             is_open=study.is_open, started=people[study.id][0], finished=people[study.id][1],
             collected=collected.get((version.id, study.current_phase), 0),
             target=plans * _setting(version, study.current_phase, "participants_per_plan"),
-            human_version=humans.get(study.id), unavailable=unavailable_reason(study, plans)))
+            human_version=humans.get(study.id), unavailable=unavailable_reason(session, study)))
     return rows
 
 
@@ -242,13 +238,12 @@ def dashboard(session: Session, *, slug: str) -> Dashboard:
         started=phase_people[phase][0], finished=phase_people[phase][1]) for phase in PHASES)
 
     tallies, counted, excluded = human_models.answer_tallies(session, study, version)
-    current = next(p for p in phases if p.phase == study.current_phase)
     return Dashboard(
         slug=study.slug, name=version.name, version=version.number, phase=study.current_phase,
         is_open=study.is_open, threshold=version.threshold,
         participants_per_plan=_setting(version, study.current_phase, "participants_per_plan"),
         plans_per_participant=_setting(version, study.current_phase, "plans_per_participant"),
-        unavailable=unavailable_reason(study, current.plans), phases=phases, plans=plan_rows,
+        unavailable=unavailable_reason(session, study), phases=phases, plans=plan_rows,
         participants=participants, participants_total=total, questions=tallies, answers_participants=counted,
         answers_excluded=excluded, alpha=nominal_alpha(by_phase[study.current_phase]),
         human_version=human_models.latest_number(session, study_id=study.id),

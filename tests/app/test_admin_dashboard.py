@@ -60,13 +60,13 @@ def test_a_study_whose_phase_has_no_plans_says_why_it_is_not_offered(settings: S
     import_car(settings, car_package(tmp_path, plans_per_participant=1))
     create_account(settings, "admin@example.org", "admin")
     admin = logged_in(client.app, "admin@example.org")
-    assert "not offered" not in admin.get("/admin").text
+    assert "has no plans" not in admin.get("/admin").text
     assert admin.post("/admin/studies/car/phase", data={"csrf": form_token(admin), "phase": "test"}).status_code == 303
-    assert "not offered: the test phase has no plans" in admin.get("/admin").text
+    assert "The test phase has no plans in version 1" in admin.get("/admin").text
     page = admin.get("/admin/studies/car").text
-    assert "New participants are not let in: not offered: the test phase has no plans" in page
+    assert "Not offered to newcomers: The test phase has no plans in version 1" in page
     closed = admin.post("/admin/studies/car/open", data={"csrf": form_token(admin), "state": "closed"})
-    assert closed.status_code == 303 and "closed: new participants are turned away" in admin.get("/admin").text
+    assert closed.status_code == 303 and "The study is closed to new participants" in admin.get("/admin").text
     live = admin.get("/admin/studies/car/live")
     assert live.status_code == 200 and live.text.lstrip().startswith('<div id="live"')
     assert admin.get("/admin/studies/nope").status_code == 404
