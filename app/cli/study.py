@@ -69,7 +69,8 @@ def check(
 
 @study_app.command("import")
 def study_import(
-    paths: Annotated[list[Path], typer.Argument(help="Study package folders, e.g. studies/car.")],
+    paths: Annotated[list[Path], typer.Argument(help="Study package folders, e.g. studies/car, or .zip files "
+                                                     "of them (checked as the console checks an upload).")],
     if_empty: Annotated[bool, typer.Option(
         "--if-empty", help="Import only into a database with no study yet.")] = False,
     json_output: JsonOption = False,
@@ -84,8 +85,11 @@ def study_import(
 
     packages = []
     for path in paths:
+        if path.is_file() and path.suffix.lower() == ".zip":
+            packages.append(_load_zip(path))
+            continue
         if not path.is_dir():
-            fail(f"{path}: not a study folder")
+            fail(f"{path}: not a study folder (or .zip of one)")
         try:
             packages.append(load_package(path))
         except PlannerError as error:
@@ -105,6 +109,20 @@ def study_import(
     for r in results:
         where = f"version {r.version}" if r.version else "database not empty"
         typer.echo(f"{r.slug}: {r.status} ({where}; {r.problems} problems, {r.plans} plans) from {r.source}")
+
+
+def _load_zip(path: Path):  # type: ignore[no-untyped-def]
+    """A zipped package, unpacked with the console's checks (`app.services.zip_import`)."""
+    from app.errors import AppError
+    from app.services.zip_import import load_zip
+
+    try:
+        with path.open("rb") as stream:
+            return load_zip(stream, path.name)
+    except AppError as error:
+        fail(error.message)
+    except OSError as error:
+        fail(f"{path}: cannot read ({error.strerror})")
 
 
 @study_app.command("phase")

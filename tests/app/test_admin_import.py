@@ -135,3 +135,18 @@ def test_import_zip_is_all_or_nothing_in_the_service(settings: Settings) -> None
                               filename="delivery.zip")
     engine.dispose()
     assert stored(settings) == (0, 0, 0)
+
+
+def test_the_cli_imports_a_zip_with_the_same_checks(settings: Settings, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from app.cli import cli
+
+    env = {"DATABASE_URL": settings.database_url, "ENVIRONMENT": "test", "SECRET_KEY": settings.secret_key}
+    bad = tmp_path / "delivery.zip"
+    bad.write_bytes(package_zip(extra=BAD["symlink"][0]))
+    result = CliRunner().invoke(cli, ["study", "import", str(bad)], env=env)
+    assert result.exit_code == 2 and BAD["symlink"][1] in result.stderr and stored(settings) == (0, 0, 0)
+    bad.write_bytes(package_zip())
+    result = CliRunner().invoke(cli, ["study", "import", str(bad), "--json"], env=env)
+    assert result.exit_code == 0 and '"created"' in result.stdout and stored(settings)[0] == 1

@@ -114,3 +114,17 @@ def test_features_reads_a_human_version_and_refuses_mixed_phases(env: dict[str, 
     code, out, err = run(env, "features", str(answered), str(mixed), "-o", str(tmp_path / "M.csv"), "--phase",
                          "train", "--json")
     assert code == 0 and json.loads(out)["rows"] == 1, err
+
+
+def test_serve_says_how_to_create_the_first_admin_until_there_is_one(env: dict[str, str],
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    import uvicorn
+
+    monkeypatch.setattr(uvicorn, "run", lambda *args, **kwargs: None)  # serve up to the point of listening
+    assert run(env, "db", "upgrade")[0] == 0
+    code, _, err = run(env, "serve", "--port", "8123")
+    assert code == 0 and "explicable user create EMAIL --role admin" in err and "/admin" in err
+    run_stdin(env, "a long enough password\n", "user", "create", "boss@example.org", "--role", "admin",
+              "--password-stdin")
+    code, _, err = run(env, "serve", "--port", "8123")
+    assert code == 0 and "user create" not in err
