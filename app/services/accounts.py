@@ -29,9 +29,11 @@ ROLES = ("admin", "researcher")
 MIN_PASSWORD_LENGTH = 12
 SESSION_LIFETIME = timedelta(hours=12)
 _EMAIL = re.compile(r"^[^@\s]{1,64}@[^@\s]{1,189}$")
-_HASHER = PasswordHasher()
+# argon2id with argon2-cffi's defaults (RFC 9106's low-memory choice). Tests may swap in a cheaper
+# hasher; hashes record their own parameters, so every stored hash keeps verifying.
+PASSWORD_HASHER = PasswordHasher()
 # Verified against when the account does not exist, so that a refusal takes as long either way.
-_DUMMY_HASH = _HASHER.hash("explicable-no-such-account")
+_DUMMY_HASH = PASSWORD_HASHER.hash("explicable-no-such-account")
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,8 @@ def create_user(session: Session, *, email: str, password: str, role: str, now: 
     check_password(password)
     if session.scalar(select(User.id).where(User.email == address)) is not None:
         raise Conflict(f"An account {address} exists already.")
-    user = User(email=address, password_hash=_HASHER.hash(password), role=role, is_active=True, created_at=now)
+    user = User(email=address, password_hash=PASSWORD_HASHER.hash(password), role=role, is_active=True,
+                created_at=now)
     session.add(user)
     session.flush()
     return _view(user)
@@ -172,8 +175,8 @@ def attempt_login(session: Session, *, email: str, password: str, address: str, 
         session.add(LoginFailure(email=account, address=address, at=now))
         session.flush()
         return LoginOutcome(None)
-    if _HASHER.check_needs_rehash(user.password_hash):
-        user.password_hash = _HASHER.hash(password)
+    if PASSWORD_HASHER.check_needs_rehash(user.password_hash):
+        user.password_hash = PASSWORD_HASHER.hash(password)
     user.last_login_at = now
     token = new_secret()
     session.add(AdminSession(token_hash=_token_hash(token), user_id=user.id, created_at=now,
@@ -185,7 +188,7 @@ def attempt_login(session: Session, *, email: str, password: str, address: str, 
 
 def _verify(password_hash: str, password: str) -> bool:
     try:
-        return _HASHER.verify(password_hash, password)
+        return PASSWORD_HASHER.verify(password_hash, password)
     except (VerificationError, InvalidHashError):
         return False
 

@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import re
 import shutil
+import sqlite3
+import tempfile
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from argon2 import PasswordHasher
 from fastapi.testclient import TestClient
 from webtest_support import Walker, csrf_of
 
@@ -20,6 +24,10 @@ from app.services.importer import import_package, load_package
 REPO = Path(__file__).resolve().parents[2]
 CAR = REPO / "studies" / "car"
 PASSWORD = "a long enough password"
+
+# Cheap argon2 parameters in tests (the real ones cost a large share of a second per hash on a busy
+# machine); what is tested is the login logic, not argon2.
+accounts.PASSWORD_HASHER = PasswordHasher(time_cost=1, memory_cost=1024, parallelism=1)
 
 
 def create_account(settings: Settings, email: str, role: str, password: str = PASSWORD) -> None:
@@ -50,15 +58,62 @@ def form_token(client: TestClient) -> str:
 
 
 def car_package(tmp_path: Path, *, plans_per_participant: int = 8) -> Any:
-    """The car study, with fewer plans per participant when a test needs many quick participants."""
+    """The car study, with fewer plans per participant when a test needs many quick participants
+    (its folder copied to tmp_path/car, for a test to edit further)."""
     if plans_per_participant == 8:
         return load_package(CAR)
     copy = tmp_path / "car"
+    shutil.copytree(_car_folder(plans_per_participant), copy)
+    return _car_loaded(plans_per_participant)
+
+
+@lru_cache(maxsize=4)
+def _car_folder(plans_per_participant: int) -> Path:
+    copy = Path(tempfile.mkdtemp(prefix="car-study-")) / "car"
     shutil.copytree(CAR, copy)
     toml = copy / "study.toml"
     toml.write_text(re.sub(r"plans_per_participant = \d+", f"plans_per_participant = {plans_per_participant}",
                            toml.read_text()))
-    return load_package(copy)
+    return copy
+
+
+@lru_cache(maxsize=4)
+def _car_loaded(plans_per_participant: int) -> Any:
+    """Loading (and validating) the package takes seconds: once per test session."""
+    return load_package(_car_folder(plans_per_participant))
+
+
+@lru_cache(maxsize=2)
+def _template(answered: bool) -> Path:
+    """A SQLite database holding the car study (one plan per participant), and with `answered`
+    twenty participants who labelled their plan and answered as Table 1: built once per session."""
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.migrate import upgrade
+
+    folder = Path(tempfile.mkdtemp(prefix="console-template-"))
+    settings = Settings(environment="test", database_url=f"sqlite:///{folder / 'template.db'}",
+                        secret_key="test-secret-" + "x" * 40)
+    upgrade(settings)
+    package = _car_loaded(1)
+    import_car(settings, package)
+    if answered:
+        app = create_app(settings)
+        for i in range(20):
+            page = take_part(TestClient(app, follow_redirects=False), "car", f"PID{i:02d}", table1_answers(package, i))
+            assert page.url.path == "/s/car/done"
+        app.state.engine.dispose()
+    return folder / "template.db"
+
+
+def car_database(database_url: str, *, answered: bool) -> Any:
+    """Fill the (migrated, empty) SQLite database at `database_url` with a copy of the template
+    above; the car package (one plan per participant) it holds."""
+    target = database_url.removeprefix("sqlite:///")
+    with sqlite3.connect(_template(answered)) as source, sqlite3.connect(target) as destination:
+        source.backup(destination)
+    return _car_loaded(1)
 
 
 def import_car(settings: Settings, package: Any) -> None:

@@ -3,10 +3,8 @@ offered, and Krippendorff's alpha of the labels (and when it is undefined)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
-from admin_support import car_package, create_account, form_token, import_car, logged_in, table1_answers, take_part
+from admin_support import car_database, create_account, form_token, logged_in, table1_answers, take_part
 from fastapi.testclient import TestClient
 from webtest_support import Walker, import_into, tiny_study
 
@@ -30,9 +28,8 @@ def test_alpha_matches_a_hand_computation_and_says_when_it_is_undefined() -> Non
     assert alone.value is None and alone.units == 0 and "two participants" in (alone.reason or "")
 
 
-def test_progress_per_phase_plan_and_participant(settings: Settings, client: TestClient, tmp_path: Path) -> None:
-    package = car_package(tmp_path, plans_per_participant=1)
-    import_car(settings, package)
+def test_progress_per_phase_plan_and_participant(settings: Settings, client: TestClient) -> None:
+    package = car_database(settings.database_url, answered=False)
     take_part(TestClient(client.app, follow_redirects=False), "car", "done-1", table1_answers(package, 0), label=1)
     take_part(TestClient(client.app, follow_redirects=False), "car", "done-2", table1_answers(package, 1), label=0)
     Walker(TestClient(client.app, follow_redirects=False), slug="car", pid="midway").first_plan()
@@ -55,9 +52,9 @@ def test_progress_per_phase_plan_and_participant(settings: Settings, client: Tes
         ("car", 3, 2, 2, 4 * len(package.plans), None)]
 
 
-def test_a_study_whose_phase_has_no_plans_says_why_it_is_not_offered(settings: Settings, client: TestClient,
-                                                                     tmp_path: Path) -> None:
-    import_car(settings, car_package(tmp_path, plans_per_participant=1))
+def test_a_study_whose_phase_has_no_plans_says_why_it_is_not_offered(settings: Settings,
+                                                                     client: TestClient) -> None:
+    car_database(settings.database_url, answered=False)
     create_account(settings, "admin@example.org", "admin")
     admin = logged_in(client.app, "admin@example.org")
     assert "has no plans" not in admin.get("/admin").text

@@ -17,7 +17,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from admin_support import car_package, create_account, form_token, import_car, logged_in, table1_answers, take_part
+from admin_support import (
+    car_database,
+    car_package,
+    create_account,
+    form_token,
+    import_car,
+    logged_in,
+    table1_answers,
+    take_part,
+)
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -36,15 +45,10 @@ KEPT = ("q1", "q2", "q4", "q5", "q6", "q8")
 
 
 @pytest.fixture
-def answered(settings: Settings, client: TestClient, tmp_path: Path) -> Any:
-    """The car study (one plan per participant) after twenty participants answered as Table 1."""
-    package = car_package(tmp_path, plans_per_participant=1)
-    import_car(settings, package)
-    for i in range(20):
-        page = take_part(TestClient(client.app, follow_redirects=False), "car", f"PID{i:02d}",
-                         table1_answers(package, i), label=1)
-        assert page.url.path == "/s/car/done"
-    return package
+def answered(settings: Settings, client: TestClient) -> Any:
+    """The car study (one plan per participant) after twenty participants, PID00 to PID19,
+    labelled every action explicable and answered as Table 1."""
+    return car_database(settings.database_url, answered=True)
 
 
 def session_of(settings: Settings) -> tuple[Any, Session]:
@@ -219,6 +223,7 @@ def test_prolific_ids_and_phase_filters(settings: Settings, answered: Any) -> No
 
 def test_answers_of_another_questionnaire_are_left_out(settings: Settings, answered: Any, tmp_path: Path) -> None:
     """A re-import with a changed questionnaire: earlier answers are reported excluded, not mixed."""
+    car_package(tmp_path, plans_per_participant=1)
     copy = tmp_path / "car"
     questionnaire = copy / "questionnaire.toml"
     questionnaire.write_text(questionnaire.read_text().replace("always maintain itself", "keep itself"))

@@ -15,10 +15,9 @@ from typing import Any
 
 import pytest
 from admin_support import (
-    car_package,
+    car_database,
     create_account,
     form_token,
-    import_car,
     logged_in,
     table1_answers,
     take_part,
@@ -89,19 +88,17 @@ def _call(client: TestClient, method: str, path: str, case: tuple[bool, Any, Any
 
 
 @pytest.fixture
-def console(settings: Settings, client: TestClient, tmp_path: Path) -> TestClient:
-    """The car study with three participants' answers and human-model version 1 approved from the
-    first two; the third's answers changed the proposal since."""
-    package = car_package(tmp_path, plans_per_participant=1)
-    import_car(settings, package)
-    for i in range(2):
-        take_part(TestClient(client.app, follow_redirects=False), "car", f"role-{i}", table1_answers(package, 0))
+def console(settings: Settings, client: TestClient) -> TestClient:
+    """The car study with twenty participants' answers (Table 1) and human-model version 1
+    approved from them; two later participants changed the proposal since (q8 now divided)."""
+    package = car_database(settings.database_url, answered=True)
     engine = make_engine(settings)
     with make_session_factory(engine)() as session:
         human_models.approve_proposal(session, slug="car", reviewed_sha256=None, approver=None,
                                       approver_name="cli:test")
     engine.dispose()
-    take_part(TestClient(client.app, follow_redirects=False), "car", "role-2", table1_answers(package, 19))
+    for i in range(2):
+        take_part(TestClient(client.app, follow_redirects=False), "car", f"late-{i}", table1_answers(package, 0))
     create_account(settings, "admin@example.org", "admin")
     create_account(settings, "researcher@example.org", "researcher")
     return client

@@ -7,22 +7,16 @@ import csv
 import hashlib
 import io
 import json
-import re
-import shutil
 import sys
 from pathlib import Path
 
 import pytest
-from cli_support import CAR, run
-from fastapi.testclient import TestClient
+from cli_support import run
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "app"))
 
-from admin_support import table1_answers, take_part  # noqa: E402
+from admin_support import car_database, car_package  # noqa: E402
 
-from app.config import Settings  # noqa: E402
-from app.main import create_app  # noqa: E402
-from app.services.importer import load_package  # noqa: E402
 
 
 def test_user_create_list_disable(env: dict[str, str]) -> None:
@@ -57,19 +51,12 @@ def run_stdin(env: dict[str, str], stdin: str, *args: str) -> tuple[int, str, st
 
 @pytest.fixture
 def answered(env: dict[str, str], tmp_path: Path) -> Path:
-    """A car study (one plan per participant) whose twenty participants answered as Table 1."""
+    """A car study (one plan per participant, its folder returned) whose twenty participants
+    answered as Table 1."""
     assert run(env, "db", "upgrade")[0] == 0
-    copy = tmp_path / "car"
-    shutil.copytree(CAR, copy)
-    toml = copy / "study.toml"
-    toml.write_text(re.sub(r"plans_per_participant = \d+", "plans_per_participant = 1", toml.read_text()))
-    assert run(env, "study", "import", str(copy))[0] == 0
-    package = load_package(copy)
-    settings = Settings(environment="test", database_url=env["DATABASE_URL"], secret_key=env["SECRET_KEY"])
-    app = create_app(settings)
-    for i in range(20):
-        take_part(TestClient(app, follow_redirects=False), "car", f"cli-{i}", table1_answers(package, i))
-    return copy
+    car_package(tmp_path, plans_per_participant=1)
+    car_database(env["DATABASE_URL"], answered=True)
+    return tmp_path / "car"
 
 
 def test_study_aggregate_shows_table_1_and_approve_stores_a_version(env: dict[str, str], answered: Path) -> None:
