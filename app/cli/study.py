@@ -219,7 +219,8 @@ def study_aggregate(
     slug: Annotated[str, typer.Argument(help="The study, as in its link /s/SLUG.")],
     approve: Annotated[bool, typer.Option(
         "--approve", help="Store the result as the study's next human-model version.")] = False,
-    diff: Annotated[bool, typer.Option("--diff", help="Also print the unified PDDL diff against the base M_H.")] = False,
+    diff: Annotated[bool, typer.Option(
+        "--diff", help="Also print the unified PDDL diff against the base M_H.")] = False,
     json_output: JsonOption = False,
 ) -> None:
     """Aggregate the questionnaire answers stored in the database into an M_H, as the console does.

@@ -14,6 +14,7 @@ import hashlib
 import re
 from dataclasses import dataclass
 from datetime import datetime, timedelta
+from typing import Any
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -144,11 +145,11 @@ def disable_user(session: Session, *, email: str, now: datetime) -> UserView:
     return _view(user)
 
 
-def _retry_after(session: Session, column: object, value: str, limit: int, policy: LoginPolicy,
+def _retry_after(session: Session, column: Any, value: str, limit: int, policy: LoginPolicy,
                  now: datetime) -> int | None:
     """Seconds until `value` may try again, or None while it is under the limit."""
     since = now - policy.window
-    recent = session.scalars(select(LoginFailure.at).where(column == value, LoginFailure.at > since)  # type: ignore[arg-type]
+    recent = session.scalars(select(LoginFailure.at).where(column == value, LoginFailure.at > since)
                              .order_by(LoginFailure.at.desc()).limit(limit)).all()
     if len(recent) < limit:
         return None

@@ -19,6 +19,7 @@ import subprocess
 import sys
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -64,7 +65,8 @@ def db(server: LiveServer) -> Session:
     return Session(create_engine(server.database_url))
 
 
-def test_the_admin_watches_the_car_study_fill_approves_the_model_and_exports(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_the_admin_watches_the_car_study_fill_approves_the_model_and_exports(server: LiveServer,
+                                                                            browser: Any) -> None:
     create_user(server, ADMIN, "admin")
     page = browser.new_page()
     errors: list[str] = []
@@ -166,7 +168,8 @@ def _assert_export_equals_database(files: dict[str, bytes], server: LiveServer) 
         labels = sorted((ids[pid], key, step, value, action) for pid, key, step, value, action in s.execute(
             select(Assignment.participant_id, Assignment.plan_id, Label.step, Label.value, Label.action)
             .join(Assignment, Assignment.id == Label.assignment_id).where(Assignment.status == "completed")))
-        answers = sorted((ids[a.participant_id], a.question_id, a.value) for a in s.scalars(select(QuestionnaireAnswer)))
+        answers = sorted((ids[a.participant_id], a.question_id, a.value)
+                         for a in s.scalars(select(QuestionnaireAnswer)))
         plan_keys = dict(s.execute(select(Plan.id, Plan.key)).all())
         version = s.scalar(select(HumanModelVersion))
     exported = sorted((r["participant"], r["plan_id"], int(r["step"]), int(r["label"]), r["action"])
@@ -183,7 +186,8 @@ def _assert_export_equals_database(files: dict[str, bytes], server: LiveServer) 
     assert _rows(files, "human_models.csv")[0]["kept"] == " ".join(KEPT)
 
 
-def test_a_researcher_sees_and_exports_but_every_change_answers_403(server: LiveServer, playwright_driver) -> None:  # type: ignore[no-untyped-def]
+def test_a_researcher_sees_and_exports_but_every_change_answers_403(server: LiveServer,
+                                                                    playwright_driver: Any) -> None:
     create_user(server, RESEARCHER, "researcher")
     with open_browser(playwright_driver, accept_downloads=True) as context:
         page = context.new_page()

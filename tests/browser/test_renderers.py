@@ -11,6 +11,7 @@ transform.
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import pytest
 from browser_support import LiveServer
@@ -74,7 +75,7 @@ def shipped_plans(server: LiveServer) -> list[dict[str, object]]:
     return [{"key": key, "animation": animation, "renderer": settings["renderer"]} for key, animation, settings in rows]
 
 
-def probe_page(browser, server: LiveServer):  # type: ignore[no-untyped-def]
+def probe_page(browser: Any, server: LiveServer) -> Any:
     page = browser.new_page()
     page.goto(f"{server.url}/")
     page.evaluate("""() => {
@@ -87,7 +88,7 @@ def probe_page(browser, server: LiveServer):  # type: ignore[no-untyped-def]
 
 
 def test_every_frame_of_every_shipped_plan_keeps_every_car_inside_the_picture(server: LiveServer,
-                                                                               browser) -> None:  # type: ignore[no-untyped-def]
+                                                                               browser: Any) -> None:
     plans = shipped_plans(server)
     renderers = {p["renderer"] for p in plans}
     assert renderers == {"car", "delivery"} and len(plans) > 60
@@ -102,7 +103,7 @@ def test_every_frame_of_every_shipped_plan_keeps_every_car_inside_the_picture(se
     assert first and page.evaluate(DRAW_ALL, first[:1]) == []
 
 
-def test_the_probe_catches_a_car_outside_the_picture(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_the_probe_catches_a_car_outside_the_picture(server: LiveServer, browser: Any) -> None:
     """The check itself can fail: a renderer that draws a car below the picture is reported."""
     page = probe_page(browser, server)
     page.evaluate("""() => window.ExplicableRenderers.register("offside", {
@@ -116,7 +117,7 @@ def test_the_probe_catches_a_car_outside_the_picture(server: LiveServer, browser
     assert problems and all("leaves 800x420" in p for p in problems)
 
 
-def _open_plan(browser, server: LiveServer, slug: str, pid: str):  # type: ignore[no-untyped-def]
+def _open_plan(browser: Any, server: LiveServer, slug: str, pid: str) -> Any:
     page = browser.new_page()
     page.goto(f"{server.url}/s/{slug}?PROLIFIC_PID={pid}")
     page.get_by_role("button", name="I consent, continue").click()
@@ -126,7 +127,7 @@ def _open_plan(browser, server: LiveServer, slug: str, pid: str):  # type: ignor
 
 
 @pytest.mark.parametrize("slug", ["car", "delivery"])
-def test_the_plan_page_draws_with_the_studys_renderer(server: LiveServer, browser, slug: str) -> None:  # type: ignore[no-untyped-def]
+def test_the_plan_page_draws_with_the_studys_renderer(server: LiveServer, browser: Any, slug: str) -> None:
     page = _open_plan(browser, server, slug, f"renderer-{slug}")
     console_errors: list[str] = []
     page.on("console", lambda m: console_errors.append(m.text) if m.type == "error" else None)
@@ -138,7 +139,7 @@ def test_the_plan_page_draws_with_the_studys_renderer(server: LiveServer, browse
     assert page.locator("#renderer-fallback").count() == 0 and not console_errors, console_errors
 
 
-def test_a_renderer_that_throws_falls_back_visibly(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_a_renderer_that_throws_falls_back_visibly(server: LiveServer, browser: Any) -> None:
     page = browser.new_page()
     console_errors: list[str] = []
     page.on("console", lambda m: console_errors.append(m.text) if m.type == "error" else None)
@@ -146,7 +147,8 @@ def test_a_renderer_that_throws_falls_back_visibly(server: LiveServer, browser) 
     page.add_init_script("""
       Object.defineProperty(window, "ExplicableRenderers", {configurable: true, set(v) {
         const register = v.register;
-        v.register = (name, r) => register(name, name === "car" ? {setup: r.setup, draw() { throw new Error("boom"); }} : r);
+        v.register = (name, r) => register(name, name !== "car" ? r
+          : {setup: r.setup, draw() { throw new Error("boom"); }});
         Object.defineProperty(window, "ExplicableRenderers", {value: v, writable: true, configurable: true});
       }});""")
     page.goto(f"{server.url}/s/car?PROLIFIC_PID=renderer-broken")
