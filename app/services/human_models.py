@@ -15,10 +15,12 @@ reported as excluded, never silently mixed in).
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+import tomllib
 from dataclasses import dataclass
 from datetime import datetime
+from functools import lru_cache
 from fractions import Fraction
+from pathlib import Path
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -30,10 +32,11 @@ from app.services.accounts import UserView
 from planner.aggregate import aggregate, tally, winning_edits
 from planner.domain_diff import DomainDiff, diff_domains
 from planner.edits import apply_edits
+from planner.errors import StudyError
 from planner.pddl import parse_domain
 from planner.pddl.model import Domain
 from planner.pddl.printer import print_domain
-from planner.study import Question, load_questionnaire
+from planner.questionnaire import Question, parse_questionnaire
 
 
 @dataclass(frozen=True)
@@ -124,7 +127,12 @@ def _latest_human(session: Session, study: Study) -> HumanModelVersion | None:
 def _parsed(human_text: str, questionnaire_text: str, where: str) -> tuple[Domain, tuple[Question, ...]]:
     """Base M_H and questions of a stored package (cached: the dashboard polls)."""
     human = parse_domain(human_text, f"{where} human.pddl")
-    return human, load_questionnaire(questionnaire_text, human, f"{where} questionnaire.toml")
+    source = Path(f"{where} questionnaire.toml")
+    try:
+        data = tomllib.loads(questionnaire_text)
+    except tomllib.TOMLDecodeError as error:
+        raise StudyError(f"{source}: {error}") from None
+    return human, parse_questionnaire(data, source, human).questions
 
 
 def parsed_package(version: StudyVersion) -> tuple[Domain, tuple[Question, ...]]:
