@@ -1,0 +1,158 @@
+"""A whole pilot: the study's loop with simulated participants, through a real server's pages.
+
+Stages, each timed: `setup` (a fresh local server and admin, or log in to the given one; import
+the study when it is not there), `train` (N participants at once), `human_model` (aggregate and
+approve), `retrain`, `generate`, `publish` (the loop's jobs, started and watched from the
+console), `test` (M participants on the published plans), `report` (the export read back and
+compared with M_H*). The report's numbers come from the study's export, never from the pilot's
+own memory of what its participants did, so they are what a researcher would analyse.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import secrets
+import time
+import zipfile
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from app.pilot.browser import FormBrowser
+from app.pilot.console import AdminConsole
+from app.pilot.crowd import run_crowd
+from app.pilot.report import PilotReport, question_rows, write_report
+from app.pilot.server import cli, local_server
+from planner.pddl import parse_domain
+from planner.simulated_participants import TrueModel, population
+from planner.study import Study, load_study, reference_human
+from planner.truth import edit_recovery
+
+__all__ = ["PilotConfig", "run_pilot"]
+
+PILOT_ADMIN = "pilot-admin@localhost"
+
+
+@dataclass(frozen=True)
+class PilotConfig:
+    study: Path
+    participants: int = 20
+    test_participants: int = 10
+    noise: float = 0.1
+    seed: int = 0
+    out: Path = Path("pilot")
+    true_human: Path | None = None
+    mix: tuple[tuple[Path, float], ...] = ()
+    url: str | None = None
+    admin: str | None = None
+    concurrency: int = 8
+    dwell: tuple[float, float] = (0.0, 0.02)
+
+
+@dataclass
+class _Clock:
+    seconds: dict[str, float] = field(default_factory=dict)
+    on_stage: Callable[[str], None] | None = None
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        if self.on_stage is not None:
+            self.on_stage(name)
+        started = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = round(time.perf_counter() - started, 3)
+
+
+def true_models(study: Study, config: PilotConfig) -> list[tuple[TrueModel, float]]:
+    """M_H* (default: the base M_H with the reference tally's kept answers) and the mix."""
+    def model(name: str, path: Path | None) -> TrueModel:
+        domain = reference_human(study)[0] if path is None else parse_domain(path.read_text(encoding="utf-8"),
+                                                                            str(path))
+        return TrueModel.of(name, domain, robot=study.robot, base=study.human, mapping=study.mapping,
+                            questions=study.questionnaire)
+
+    main = model(config.true_human.name if config.true_human else "reference answers", config.true_human)
+    return [(main, 1.0)] + [(model(path.name, path), share) for path, share in config.mix]
+
+
+@contextmanager
+def _server(config: PilotConfig) -> Iterator[tuple[str, str, str]]:
+    """(url, admin email, password): a fresh local server with its own admin, or the given one."""
+    if config.url is not None:
+        if not config.admin:
+            raise ValueError("a pilot against --url needs --admin EMAIL (password in EXPLICABLE_ADMIN_PASSWORD)")
+        password = os.environ.get("EXPLICABLE_ADMIN_PASSWORD")
+        if not password:
+            raise ValueError("set EXPLICABLE_ADMIN_PASSWORD to the password of the admin account")
+        yield config.url, config.admin, password
+        return
+    password = secrets.token_urlsafe(18)
+    with local_server(config.out / "server") as server:
+        cli(server.env, "user", "create", PILOT_ADMIN, "--role", "admin", "--password-stdin", stdin=password + "\n")
+        yield server.url, PILOT_ADMIN, password
+
+
+def run_pilot(config: PilotConfig, *, loop: Callable[[AdminConsole, str, _Clock], dict[str, Any]],
+              on_stage: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run the pilot and write its report; the report's JSON. `loop` runs the stages between the
+    approved human model and the test phase (retrain, generate, publish) and returns the trained
+    model's metadata (`heldout_r2` at least)."""
+    study = load_study(config.study)
+    slug = study.slug
+    clock = _Clock(on_stage=on_stage)
+    models = true_models(study, config)
+    problems = [p.problem for p in study.problems]
+    with ExitStack() as stack:
+        with clock.stage("setup"):
+            url, email, password = stack.enter_context(_server(config))
+            console = AdminConsole(stack.enter_context(FormBrowser.connect(url)))
+            console.login(email, password)
+            if not console.has_study(slug):
+                console.import_package(config.study)
+            console.switch_phase(slug, "train")
+        with clock.stage("train"):
+            people = population(models, config.participants, noise=config.noise, seed=config.seed)
+            run_crowd(url, slug=slug, people=people, problems=problems, pid_prefix=f"pilot-train-{config.seed}",
+                      dwell=config.dwell, concurrency=config.concurrency)
+        with clock.stage("human_model"):
+            console.approve_human_model(slug)
+        model_meta = loop(console, slug, clock)
+        console.switch_phase(slug, "test")
+        with clock.stage("test"):
+            testers = population(models, config.test_participants, noise=config.noise, seed=config.seed + 1)
+            run_crowd(url, slug=slug, people=testers, problems=problems, pid_prefix=f"pilot-test-{config.seed}",
+                      dwell=config.dwell, concurrency=config.concurrency)
+        with clock.stage("report"):
+            report = _report(study, models[0][0], console.export(slug), model_meta, config, clock)
+    json_path, _ = write_report(report, config.out)
+    return json.loads(json_path.read_text(encoding="utf-8"))
+
+
+def _report(study: Study, truth: TrueModel, export: bytes, model_meta: dict[str, Any], config: PilotConfig,
+            clock: _Clock) -> PilotReport:
+    with zipfile.ZipFile(io.BytesIO(export)) as archive:
+        names = set(archive.namelist())
+        versions = list(csv.DictReader(io.StringIO(archive.read("human_models.csv").decode())))
+        latest = max(versions, key=lambda r: int(r["version"]))
+        recovered_text = archive.read(f"human-models/human-model-v{latest['version']}.pddl").decode()
+        results = json.loads(archive.read("results.json")) if "results.json" in names else {}
+        figures = {name.rsplit("/", 1)[-1].removesuffix(".svg").replace("-", " "): archive.read(name).decode()
+                   for name in sorted(names) if name.endswith(".svg")}
+    recovered = parse_domain(recovered_text, f"human-model-v{latest['version']}.pddl")
+    kept = json.loads(latest["winners"]) if latest["winners"] else {}
+    questions = question_rows([q.id for q in study.questionnaire], truth.answers, kept)
+    settings = {"participants": config.participants, "test_participants": config.test_participants,
+                "noise": config.noise, "seed": config.seed,
+                "true_human": str(config.true_human) if config.true_human else "reference answers",
+                "mix": [[str(p), s] for p, s in config.mix], "human_model_version": int(latest["version"])}
+    return PilotReport(study=study.slug, settings=settings, questions=questions,
+                       edits=edit_recovery(study.human, truth.domain, recovered, study.questionnaire),
+                       heldout_r2=model_meta.get("heldout_r2"), results=results,
+                       seconds=dict(clock.seconds), figures=figures)
