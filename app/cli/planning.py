@@ -8,6 +8,11 @@ time (or out of another resource). Planner modules are imported inside the comma
 
 from __future__ import annotations
 
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -46,6 +51,37 @@ ProblemArg = Annotated[Path, typer.Argument(help="PDDL problem file.", show_defa
 
 _EXIT_OF_STATUS = {"solved": EXIT_OK, "unsolvable": EXIT_NEGATIVE, "unsolved": EXIT_NEGATIVE,
                    "timeout": EXIT_TIMEOUT, "limit": EXIT_TIMEOUT}
+#: The option of `plan` that sets each budget the library reports in `stopped_by`.
+_FLAG_OF_BUDGET = {"time_limit": "--time-limit", "max_expansions": "--max-nodes", "max_nodes": "--max-nodes",
+                   "max_memory_mb": "--max-memory"}
+#: Seconds past --time-limit before the backstop interrupts a phase that does not watch the clock.
+_BACKSTOP_GRACE = 0.2
+
+
+class _OutOfCommandTime(BaseException):
+    """Raised by the SIGALRM backstop; a BaseException so that no `except Exception` swallows it."""
+
+
+@contextmanager
+def _backstop(seconds: float) -> Iterator[None]:
+    """Interrupt the block `_BACKSTOP_GRACE` s after `seconds`: grounding does not watch the
+    clock (the search does, heuristic evaluations included), and a time limit bounds the whole
+    command. Only where SIGALRM can be used (the main thread of a POSIX process); only around
+    pure-Python work that can be abandoned half-way (never around an import)."""
+    if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expire(signum: int, frame: Any) -> None:
+        raise _OutOfCommandTime
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds + _BACKSTOP_GRACE)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def load_task(domain: Path, problem: Path) -> Task:
@@ -108,7 +144,16 @@ def plan_command(
                                               help="Every cost-optimal loopless plan (built-in only).")] = False,
     limit: Annotated[int, typer.Option("--limit", min=0, help="At most K plans with --all-optimal.")] = 1000,
     time_limit: Annotated[float, typer.Option("--time-limit", min=0.0,
-                                              help="Seconds before giving up (exit 3).")] = 60.0,
+                                              help="Seconds for the whole command, grounding and "
+                                                   "heuristic included, before giving up (exit 3).")] = 60.0,
+    max_nodes: Annotated[int | None, typer.Option(
+        "--max-nodes", min=0, show_default=False,
+        help="Built-in: stop after N search nodes (A* expansions; with --all-optimal also the "
+             "optimal-region states and enumeration steps), exit 3. Default: unbounded.")] = None,
+    max_memory: Annotated[float | None, typer.Option(
+        "--max-memory", min=0.0, show_default=False,
+        help="Built-in: stop when the search has grown this process's memory by MB megabytes "
+             "(MiB), exit 3. Default: unbounded.", metavar="MB")] = None,
     heuristic: Annotated[HeuristicChoice, typer.Option("--heuristic",
                                                        help="Built-in planner's admissible heuristic.")] = (
         HeuristicChoice.lmcut),
@@ -120,10 +165,14 @@ def plan_command(
     """A cost-optimal plan (or all of them). Exit 0 solved, 1 proven unsolvable, 3 out of time."""
     from planner.plans import format_plan
 
+    started = time.perf_counter()
     out: dict[str, Any]
+    stopped_by: str | None = None
     if planner is PlannerChoice.fast_downward:
         if all_optimal:
             fail("--all-optimal needs --planner builtin: Fast Downward returns one plan", EXIT_BAD_INPUT)
+        if max_nodes is not None or max_memory is not None:
+            fail("--max-nodes and --max-memory are built-in planner options", EXIT_BAD_INPUT)
         if time_limit <= 0:
             fail("--time-limit must be positive for Fast Downward", EXIT_BAD_INPUT)
         from planner.fast_downward import DEFAULT_SEARCH, solve
@@ -137,56 +186,64 @@ def plan_command(
     else:
         if search is not None:
             fail("--search is a Fast Downward option: add --planner fast-downward", EXIT_BAD_INPUT)
-        task = load_task(domain, problem)
-        if all_optimal:
-            from planner.search import all_optimal_plans
+        from planner.search import all_optimal_plans, optimal_plan
 
-            found = all_optimal_plans(task, limit=limit, time_limit=time_limit, heuristic=heuristic.value)
-            status, cost = found.status, found.cost
-            plans = found.plans
-            complete = found.complete
-            plan = plans[0] if plans else None
-            seconds = found.seconds
-            expanded = None
+        plans = complete = expanded = plan = cost = None
+        try:
+            with _backstop(time_limit):
+                task = load_task(domain, problem)
+        except _OutOfCommandTime:
+            status, stopped_by = "timeout", "time_limit"
+            if all_optimal:
+                plans, complete = (), False
         else:
-            from planner.search import optimal_plan
-
-            result = optimal_plan(task, time_limit=time_limit, heuristic=heuristic.value)
-            status, plan, cost, seconds, expanded = (result.status, result.plan, result.cost,
-                                                     result.seconds, result.expanded)
-            plans = None
-            complete = None
+            left = max(0.0, time_limit - (time.perf_counter() - started))
+            if all_optimal:
+                found = all_optimal_plans(task, limit=limit, time_limit=left, max_nodes=max_nodes,
+                                          max_memory_mb=max_memory, heuristic=heuristic.value)
+                status, cost, stopped_by = found.status, found.cost, found.stopped_by
+                plans, complete = found.plans, found.complete
+                plan = plans[0] if plans else None
+            else:
+                result = optimal_plan(task, time_limit=left, max_expansions=max_nodes,
+                                      max_memory_mb=max_memory, heuristic=heuristic.value)
+                status, plan, cost, expanded, stopped_by = (result.status, result.plan, result.cost,
+                                                            result.expanded, result.stopped_by)
         out = {"status": status, "cost": cost, "plan": list(plan) if plan is not None else None,
-               "planner": planner.value, "seconds": round(seconds, 6)}
+               "planner": planner.value, "seconds": round(time.perf_counter() - started, 6)}
         if expanded is not None:
             out["expanded"] = expanded
+        out["stopped_by"] = _FLAG_OF_BUDGET.get(stopped_by) if stopped_by else None
     if plans is not None:
         out["plans"] = [list(p) for p in plans]
         out["complete"] = complete
     if json_output:
         print_json(out)
     else:
-        _print_human(status, plan, cost, plans, complete, limit, format_plan)
+        flag = _FLAG_OF_BUDGET.get(stopped_by) if stopped_by else None
+        _print_human(status, plan, cost, plans, complete, limit, flag, format_plan)
     raise typer.Exit(_EXIT_OF_STATUS[status])
 
 
 def _print_human(status: str, plan: tuple[str, ...] | None, cost: int | None,
                  plans: tuple[tuple[str, ...], ...] | None, complete: bool | None, limit: int,
-                 format_plan: Any) -> None:
-    """IPC plan text on stdout (so it can be redirected into a plan file); verdicts on stderr."""
+                 flag: str | None, format_plan: Any) -> None:
+    """IPC plan text on stdout (so it can be redirected into a plan file); verdicts on stderr.
+    `flag` is the option whose budget stopped the search, when one did."""
+    stopped = f"stopped by {flag}" if flag else ("out of time" if status == "timeout" else "out of memory or budget")
     if plans is not None:
         for k, p in enumerate(plans, start=1):
             typer.echo(f"; optimal plan {k} of {len(plans)}{'' if complete else '+'}")
             typer.echo(format_plan(p, cost), nl=False)
         if cost is not None:
             cut = "" if complete else (f" (cut at --limit {limit}; there are more)" if status == "solved"
-                                       else " (out of time: there may be more)")
+                                       else f" ({stopped}: there may be more)")
             typer.echo(f"{len(plans)} optimal plan(s) of cost {cost}{cut}", err=True)
     elif plan is not None:
         typer.echo(format_plan(plan, cost), nl=False)
     messages = {"unsolvable": "unsolvable: no plan exists (proven)",
                 "unsolved": "no plan found; the search was incomplete, so this proves nothing",
-                "timeout": "out of time: no plan found within --time-limit",
-                "limit": "out of memory or search budget: no plan found"}
-    if status in messages and not (status == "timeout" and cost is not None):
+                "timeout": f"out of time: no plan found within {flag or '--time-limit'}",
+                "limit": f"{stopped}: no plan found"}
+    if status in messages and not (status in ("timeout", "limit") and cost is not None):
         typer.echo(messages[status], err=True)

@@ -16,16 +16,22 @@ Three phases, so that the enumeration never explores a branch that cannot end in
 Children are tried in action-name order, so plans come out in lexicographic order of their
 action-name sequences, a plan before its extensions. The set is cut after `limit` plans; one
 more is looked for, so `complete` is False exactly when more optimal plans exist.
+
+Budgets. Zero-cost cycles can make phase 3 walk long loopless paths that end nowhere (every state
+on them can reach a goal at cost C*, but only through states already on the path), and large
+tasks make phase 2 store many states. Besides `time_limit`, `max_nodes` bounds the nodes of all
+three phases together and `max_memory_mb` the growth of the process's resident memory; the
+result's `status` ("timeout" / "limit") and `stopped_by` say which budget ended the work, and
+the plans found until then are returned.
 """
 
 from __future__ import annotations
 
-import time
 from heapq import heappop, heappush
 
 from planner.errors import PlannerError
 from planner.search.astar import astar
-from planner.search.budget import Budget
+from planner.search.budget import OutOfTime, SearchBudget, StoppedBy
 from planner.search.heuristics import HEURISTICS, Heuristic
 from planner.search.results import OptimalPlanSet
 from planner.search.successors import SuccessorGenerator
@@ -35,33 +41,49 @@ Edges = dict[int, list[tuple[int, int, int]]]  # state -> [(action index, succes
 
 
 def all_optimal_plans(task: Task, *, limit: int = 1000, time_limit: float | None = None,
+                      max_nodes: int | None = None, max_memory_mb: float | None = None,
                       heuristic: str = "lmcut") -> OptimalPlanSet:
     """All cost-optimal loopless plans of `task`, at most `limit`; see the module docstring.
 
-    On a timeout the plans found so far are returned with `complete=False` and status "timeout"
-    (cost None if even C* was not found in time).
+    When a budget (`time_limit` seconds, `max_nodes`, `max_memory_mb`) runs out, the plans found
+    so far are returned with `complete=False`, status "timeout" (time) or "limit" (the others)
+    and `stopped_by` naming the budget; cost is None if even C* was not found.
     """
     if limit < 0:
         raise PlannerError(f"the plan limit must be non-negative, got {limit}")
+    budget = SearchBudget(time_limit=time_limit, max_nodes=max_nodes, max_memory_mb=max_memory_mb)
     make = HEURISTICS.get(heuristic)
     if make is None:
         raise PlannerError(f"unknown heuristic '{heuristic}'; choose from {', '.join(HEURISTICS)}")
-    budget = Budget(time_limit, None, time.perf_counter())
-    h = _memoized(make(task))
+    h = _memoized(make(task, deadline=budget.deadline))
     gen = SuccessorGenerator(task)
     first = astar(task, h, budget, gen)
     if first.status != "solved":
         complete = first.status == "unsolvable"
-        return OptimalPlanSet(None, (), complete, first.status, budget.elapsed())
+        return OptimalPlanSet(None, (), complete, first.status, budget.elapsed(), first.stopped_by, budget.nodes)
     assert first.cost is not None
     c_star = first.cost
-    region = optimal_region(task, h, gen, c_star, budget)
-    if region is None:
-        return OptimalPlanSet(c_star, (), False, "timeout", budget.elapsed())
-    edges, goals = region
+    try:
+        edges, goals = optimal_region(task, h, gen, c_star, budget)
+    except _Stopped as stop:
+        return _cut_short(c_star, (), stop.by, budget)
     to_go = cost_to_go(edges, goals)
-    plans, complete, timed_out = _enumerate(task, edges, to_go, c_star, limit, budget)
-    return OptimalPlanSet(c_star, plans, complete, "timeout" if timed_out else "solved", budget.elapsed())
+    plans, complete, by = _enumerate(task, edges, to_go, c_star, limit, budget)
+    if by is not None:
+        return _cut_short(c_star, plans, by, budget)
+    return OptimalPlanSet(c_star, plans, complete, "solved", budget.elapsed(), None, budget.nodes)
+
+
+class _Stopped(Exception):
+    def __init__(self, by: StoppedBy) -> None:
+        super().__init__(by)
+        self.by = by
+
+
+def _cut_short(c_star: int, plans: tuple[tuple[str, ...], ...], by: StoppedBy,
+               budget: SearchBudget) -> OptimalPlanSet:
+    return OptimalPlanSet(c_star, plans, False, "timeout" if by == "time_limit" else "limit",
+                          budget.elapsed(), by, budget.nodes)
 
 
 def _memoized(h: Heuristic) -> Heuristic:
@@ -79,9 +101,17 @@ def _memoized(h: Heuristic) -> Heuristic:
 
 
 def optimal_region(task: Task, h: Heuristic, gen: SuccessorGenerator, c_star: int,
-                   budget: Budget) -> tuple[Edges, list[int]] | None:
-    """Phase 2: the region's edges and its goal states; None when time ran out."""
-    actions = task.actions
+                   budget: SearchBudget) -> tuple[Edges, list[int]]:
+    """Phase 2: the region's edges and its goal states; raises `_Stopped` when a budget runs out
+    (the heuristic's `OutOfTime` included)."""
+    try:
+        return _region(task, h, gen, c_star, budget)
+    except OutOfTime:
+        raise _Stopped("time_limit") from None
+
+
+def _region(task: Task, h: Heuristic, gen: SuccessorGenerator, c_star: int,
+            budget: SearchBudget) -> tuple[Edges, list[int]]:
     goal_pos, goal_neg = task.goal_pos, task.goal_neg
     init = task.init
     g: dict[int, int] = {init: 0}
@@ -94,21 +124,22 @@ def optimal_region(task: Task, h: Heuristic, gen: SuccessorGenerator, c_star: in
         if gs != g[state] or state in edges:
             continue
         if budget.out_of_time():
-            return None
+            raise _Stopped("time_limit")
+        by = budget.count_node()
+        if by is not None:
+            raise _Stopped(by)
         if state & goal_pos == goal_pos and not state & goal_neg:
             goals.append(state)
         out: list[tuple[int, int, int]] = []
-        for i in gen.applicable(state):
-            a = actions[i]
-            child = (state & ~a.delete) | a.add
-            gc = gs + a.cost
+        for i, child, cost in gen.successors(state):
+            gc = gs + cost
             if child in hval:
                 hc = hval[child]
             else:
                 hc = hval[child] = h(child)
             if hc is None or gc + hc > c_star:
                 continue
-            out.append((i, child, a.cost))
+            out.append((i, child, cost))
             old = g.get(child)
             if old is None or gc < old:
                 g[child] = gc
@@ -139,10 +170,11 @@ def cost_to_go(edges: Edges, goals: list[int]) -> dict[int, int]:
 
 
 def _enumerate(task: Task, edges: Edges, to_go: dict[int, int], c_star: int, limit: int,
-               budget: Budget) -> tuple[tuple[tuple[str, ...], ...], bool, bool]:
+               budget: SearchBudget) -> tuple[tuple[tuple[str, ...], ...], bool, StoppedBy | None]:
     """Phase 3, iteratively (plans with many zero-cost steps would overflow Python's stack).
+    Each step along an edge is a node of the budget.
 
-    Returns (plans, complete, timed_out)."""
+    Returns (plans, complete, the budget that stopped it or None)."""
     names = [a.name for a in task.actions]
     goal_pos, goal_neg = task.goal_pos, task.goal_neg
     init = task.init
@@ -156,9 +188,9 @@ def _enumerate(task: Task, edges: Edges, to_go: dict[int, int], c_star: int, lim
         plans.append(())
     while frames:
         if len(plans) > limit:
-            return tuple(plans[:limit]), False, False
+            return tuple(plans[:limit]), False, None
         if budget.out_of_time():
-            return tuple(plans[:limit]), False, True
+            return tuple(plans[:limit]), False, "time_limit"
         frame = frames[-1]
         state, gs, k = frame
         out = edges.get(state, ())
@@ -171,6 +203,9 @@ def _enumerate(task: Task, edges: Edges, to_go: dict[int, int], c_star: int, lim
             if rest is None or gc + rest != c_star or child in on_path:
                 continue
             frame[2] = k
+            by = budget.count_node()
+            if by is not None:
+                return tuple(plans[:limit]), False, by
             path_actions.append(i)
             path_states.append(child)
             on_path.add(child)
@@ -186,5 +221,5 @@ def _enumerate(task: Task, edges: Edges, to_go: dict[int, int], c_star: int, lim
         if path_actions:
             path_actions.pop()
     if len(plans) > limit:
-        return tuple(plans[:limit]), False, False
-    return tuple(plans), True, False
+        return tuple(plans[:limit]), False, None
+    return tuple(plans), True, None

@@ -1,0 +1,133 @@
+"""Budgets that hold: a time limit stops the search inside one expensive heuristic evaluation, and
+the node and memory budgets of `all_optimal_plans` stop dead branches on zero-cost cycles, each
+reported by name. No timing thresholds: the tests assert which budget stopped the search and
+that it did stop where nothing else would have."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from planner.errors import PlannerError
+from planner.pddl.model import Domain, Problem
+from planner.search import all_optimal_plans, optimal_plan
+from planner.search.budget import OutOfTime, SearchBudget, resident_mb
+from planner.search.heuristics import hmax, lmcut
+from planner.task import GroundAction, Task
+from planner.validate import validate
+
+
+def _task(name: str, atoms: list[str], init: set[str], goal: set[str],
+          actions: list[tuple[str, set[str], set[str], set[str], int]]) -> Task:
+    """A task from (name, pre, add, delete, cost) actions over named atoms (no PDDL)."""
+    index = {a: i for i, a in enumerate(atoms)}
+
+    def bits(names: set[str]) -> int:
+        return sum(1 << index[a] for a in names)
+
+    ground = [GroundAction(n, n.split()[0], tuple(n.split()[1:]), bits(pre), 0, bits(add), bits(dele), cost)
+              for n, pre, add, dele, cost in sorted(actions)]
+    fluent = 0
+    for a in ground:
+        fluent |= a.add | a.delete
+    return Task(tuple(atoms), bits(init), bits(goal), 0, tuple(ground), fluent, Domain(name), Problem(name, name))
+
+
+def chains(n_chains: int, length: int) -> Task:
+    """`n_chains` independent chains of `length` unit steps, every chain to be walked to its end:
+    LM-cut finds n_chains * length landmarks one by one, each cut rescanning the whole relaxed
+    task, so one evaluation of the initial state costs about (n_chains * length)^2."""
+    atoms, actions = [], []
+    for c in range(n_chains):
+        atoms += [f"(at c{c} {i})" for i in range(length + 1)]
+        actions += [(f"step c{c} {i}", {f"(at c{c} {i})"}, {f"(at c{c} {i + 1})"}, {f"(at c{c} {i})"}, 1)
+                    for i in range(length)]
+    return _task("chains", atoms, {f"(at c{c} 0)" for c in range(n_chains)},
+                 {f"(at c{c} {length})" for c in range(n_chains)}, actions)
+
+
+def clique(k: int) -> Task:
+    """A token moving for free between any two of k places; `finish` (cost 1) at place 0 ends it.
+    Loopless plans may wander before and after finishing, and every path that leaves place 0
+    without finishing is a dead branch: it can never come back to finish, yet every state on it
+    can reach a goal at cost C* = 1 (through states already on the path). (k-2)! dead paths."""
+    atoms = [f"(at p{i})" for i in range(k)] + ["(done)"]
+    actions = [(f"move p{i} p{j}", {f"(at p{i})"}, {f"(at p{j})"}, {f"(at p{i})"}, 0)
+               for i in range(k) for j in range(k) if i != j]
+    actions.append(("finish", {"(at p0)"}, {"(done)"}, set(), 1))
+    return _task("clique", atoms, {"(at p1)"}, {"(done)"}, actions)
+
+
+def toggles(n: int) -> Task:
+    """n switches toggled for free, `finish` (cost 1) once all are on: 2^n states at g = 0, every
+    one in the optimal region, so the region (states, edges) needs memory that grows with 2^n."""
+    atoms = [f"(on s{i})" for i in range(n)] + ["(done)"]
+    actions = [(f"on s{i}", set(), {f"(on s{i})"}, set(), 0) for i in range(n)]
+    actions += [(f"off s{i}", {f"(on s{i})"}, set(), {f"(on s{i})"}, 0) for i in range(n)]
+    actions.append(("finish", set(atoms[:-1]), {"(done)"}, set(), 1))
+    return _task("toggles", atoms, set(), {"(done)"}, actions)
+
+
+def test_the_chain_task_is_what_it_claims() -> None:
+    task = chains(3, 4)
+    assert lmcut(task)(task.init) == 12 and hmax(task)(task.init) == 4
+    r = optimal_plan(task)
+    assert r.status == "solved" and r.cost == 12
+
+
+def test_one_lmcut_evaluation_stops_at_the_deadline() -> None:
+    """The kernel reads the clock inside its cut loop: with a passed deadline the evaluation of a
+    state whose LM-cut needs 10,000 cuts raises instead of finishing."""
+    task = chains(100, 100)
+    h = lmcut(task, deadline=time.perf_counter())
+    with pytest.raises(OutOfTime):
+        h(task.init)
+    small = chains(3, 4)
+    assert lmcut(small, deadline=time.perf_counter())(small.init) == 12  # too little work to look at the clock
+
+
+def test_a_time_limit_holds_inside_an_expensive_first_evaluation() -> None:
+    task = chains(100, 100)
+    r = optimal_plan(task, time_limit=0.05)
+    assert (r.status, r.stopped_by, r.plan, r.expanded) == ("timeout", "time_limit", None, 0)
+    found = all_optimal_plans(task, time_limit=0.05)
+    assert (found.status, found.stopped_by, found.cost, found.plans, found.complete) == (
+        "timeout", "time_limit", None, (), False)
+
+
+def test_the_expansion_budget_is_reported_by_name() -> None:
+    r = optimal_plan(chains(3, 4), max_expansions=2, heuristic="blind")
+    assert (r.status, r.stopped_by, r.expanded) == ("limit", "max_expansions", 2)
+
+
+def test_a_node_budget_stops_dead_branches_on_zero_cost_cycles() -> None:
+    task = clique(9)
+    full = all_optimal_plans(clique(5), limit=100_000)
+    assert full.complete and full.status == "solved" and full.stopped_by is None and full.cost == 1
+    cut = all_optimal_plans(task, limit=100_000, max_nodes=2000)
+    assert (cut.status, cut.stopped_by, cut.complete, cut.cost) == ("limit", "max_nodes", False, 1)
+    assert cut.nodes == 2001  # the node that would have exceeded the budget is counted, not searched
+    assert cut.plans and list(cut.plans) == sorted(cut.plans)
+    for plan in cut.plans:
+        v = validate(task, plan)
+        assert v.valid and v.cost == 1
+    more = all_optimal_plans(task, limit=100_000, max_nodes=8000)
+    assert more.plans[:len(cut.plans)] == cut.plans and len(more.plans) > len(cut.plans)
+
+
+@pytest.mark.skipif(resident_mb() is None, reason="resident memory is read from /proc/self/statm")
+def test_a_memory_budget_stops_a_region_that_outgrows_it() -> None:
+    found = all_optimal_plans(toggles(16), max_memory_mb=8, heuristic="blind")
+    assert (found.status, found.stopped_by, found.complete) == ("limit", "max_memory_mb", False)
+    assert found.nodes < 2 ** 16  # stopped before A* and the region had stored every state
+
+
+def test_budgets_are_keyword_only_and_checked() -> None:
+    with pytest.raises(TypeError):
+        SearchBudget(1.0, 10)  # type: ignore[misc]
+    for bad in ({"time_limit": -1}, {"max_nodes": -1}, {"max_memory_mb": -0.5}, {"max_expansions": -2}):
+        with pytest.raises(PlannerError, match="must be non-negative"):
+            SearchBudget(**bad)
+    with pytest.raises(PlannerError, match="max_nodes must be non-negative"):
+        all_optimal_plans(clique(4), max_nodes=-1)
