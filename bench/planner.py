@@ -1,6 +1,7 @@
 """Built-in optimal search speed against Fast Downward's, on the same IPC instances.
 
     .venv/bin/python bench/planner.py [--repeats 3] [--heuristics blind,lmcut] [--all] [--json]
+                                      [--corpus] [--corpus-seconds 10]
 
 For each instance and heuristic, as medians over `--repeats` runs:
 - built-in A* (planner.search): states expanded, search CPU seconds (grounding excluded),
@@ -15,6 +16,14 @@ encoding and its LM-cut implementation differ), so the rate is the comparable fi
 expansion counts are printed. Instances: those where blind search expands enough states for a
 rate to mean something (`--all` adds the rest, including woodworking whose blind search
 takes the built-in planner about 40 s).
+
+`--corpus` adds the large tasks of ../shared/ipc-corpus named in issue 13 (thousands to tens of
+thousands of ground actions, not solvable optimally in seconds): both planners search for
+`--corpus-seconds` (ours with `time_limit`, Fast Downward with the search's own `max_time`, so it
+stops itself and prints its statistics), and the rate is expansions per second of search over
+that run. A pair our grounder cannot ground within `--corpus-seconds` is reported and skipped.
+Per-instance ratios are printed, then medians per heuristic for the IPC instances, the corpus
+tasks and both together.
 """
 
 from __future__ import annotations
@@ -38,6 +47,16 @@ from planner.pddl import load_domain, load_problem
 from planner.search import optimal_plan
 
 IPC = (ROOT / ".." / "shared" / "ipc").resolve()
+CORPUS = (ROOT / ".." / "shared" / "ipc-corpus").resolve()
+#: The large corpus pairs on which `explicable plan --time-limit 1` once ran past 60 s (issue 13).
+CORPUS_PAIRS = [
+    ("childsnack-sat14-strips/domain.pddl", "childsnack-sat14-strips/child-snack_pfile05.pddl"),
+    ("hiking-agl14-strips/domain.pddl", "hiking-agl14-strips/testing-3-4-3.pddl"),
+    ("openstacks-agl14-strips/domain_p130_2.pddl", "openstacks-agl14-strips/p130_2.pddl"),
+    ("openstacks-sat14-strips/domain_p170_2.pddl", "openstacks-sat14-strips/p170_2.pddl"),
+    ("parking-sat11-strips/domain.pddl", "parking-sat11-strips/pfile08-031.pddl"),
+    ("transport-sat11-strips/domain.pddl", "transport-sat11-strips/p01.pddl"),
+]
 DEFAULT = ["blocks/probBLOCKS-6-0", "elevators-opt08-strips/p01", "elevators-opt08-strips/p02",
            "gripper/prob03", "parcprinter-opt11-strips/p01", "transport-opt08-strips/p02"]
 MIN_FD_SECONDS = 0.001
@@ -47,6 +66,7 @@ FD_SEARCH = {"blind": "astar(blind())", "lmcut": "astar(lmcut())", "hmax": "asta
 @dataclass(frozen=True)
 class Row:
     instance: str
+    group: str  # "ipc" (solved to optimality) or "corpus" (a fixed search time)
     heuristic: str
     cost: int | None
     ours_expanded: int
@@ -74,9 +94,21 @@ def instances(include_all: bool) -> list[tuple[str, Path, Path]]:
     return found
 
 
-def measure(ident: str, domain: Path, problem: Path, heuristic: str, repeats: int, time_limit: float) -> Row:
+def warm_up() -> None:
+    """Load the compiled heuristic kernels once (numba's cache), outside every timed run: Fast
+    Downward's figures exclude its start-up too."""
+    task = _ground(IPC / "gripper" / "domain.pddl", IPC / "gripper" / "prob01.pddl")
+    for h in FD_SEARCH:
+        optimal_plan(task, heuristic=h, max_expansions=2)
+
+
+def _ground(domain: Path, problem: Path):
     d = load_domain(domain)
-    task = ground(d, load_problem(problem, d))
+    return ground(d, load_problem(problem, d))
+
+
+def measure(ident: str, domain: Path, problem: Path, heuristic: str, repeats: int, time_limit: float) -> Row:
+    task = _ground(domain, problem)
     ours = []
     cpu: list[float] = []
     for _ in range(repeats):
@@ -93,8 +125,62 @@ def measure(ident: str, domain: Path, problem: Path, heuristic: str, repeats: in
     o_sec = statistics.median(cpu)
     f_exp = fd[0].expanded or 0
     f_sec = statistics.median(r.search_seconds or 0.0 for r in fd)
-    return Row(ident, heuristic, ours[0].cost, o_exp, o_sec, o_exp / o_sec if o_sec else 0.0,
+    return Row(ident, "ipc", heuristic, ours[0].cost, o_exp, o_sec, o_exp / o_sec if o_sec else 0.0,
                f_exp, f_sec, f_exp / f_sec if f_sec else 0.0)
+
+
+def ground_within(domain: Path, problem: Path, seconds: float):
+    """Ground in a child process, so that a pair our grounder cannot handle in `seconds` is
+    skipped instead of stalling the benchmark; None then."""
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        job = pool.apply_async(_ground, (domain, problem))
+        try:
+            return job.get(timeout=seconds)
+        except multiprocessing.TimeoutError:
+            return None
+
+
+def corpus_tasks(ground_limit: float) -> list[tuple[str, Path, Path, object]]:
+    """The corpus pairs our grounder grounds within `ground_limit` seconds (the others are named
+    on stderr: grounding speed is bench/grounding.py's subject, not this benchmark's)."""
+    found = []
+    for domain_rel, problem_rel in CORPUS_PAIRS:
+        domain, problem = CORPUS / domain_rel, CORPUS / problem_rel
+        ident = f"{Path(problem_rel).parent.name}/{Path(problem_rel).stem}"
+        started = time.perf_counter()
+        task = ground_within(domain, problem, ground_limit)
+        if task is None:
+            print(f"{ident}: not grounded within {ground_limit:g} s; skipped", file=sys.stderr)
+            continue
+        print(f"{ident}: {len(task.actions)} ground actions, grounded in {time.perf_counter() - started:.1f} s",
+              file=sys.stderr)
+        found.append((ident, domain, problem, task))
+    return found
+
+
+def measure_corpus(ident: str, domain: Path, problem: Path, task, heuristic: str, repeats: int,
+                   seconds: float) -> Row:
+    """Expansions per second over `seconds` of search on both sides (see the module docstring)."""
+    rates, fd_rates, ours_exp, ours_sec, fd_exp, fd_sec = [], [], [], [], [], []
+    cost = None
+    for _ in range(repeats):
+        cpu = time.process_time()
+        r = optimal_plan(task, heuristic=heuristic, time_limit=seconds)
+        spent = time.process_time() - cpu
+        ours_exp.append(r.expanded)
+        ours_sec.append(spent)
+        rates.append(r.expanded / spent if spent else 0.0)
+        cost = r.cost if r.status == "solved" else cost
+        search = FD_SEARCH[heuristic].replace("())", f"(), max_time={seconds:g})")
+        fd = solve(domain, problem, search=search, time_limit=seconds * 4 + 60)
+        fd_exp.append(fd.expanded or 0)
+        fd_sec.append(fd.search_seconds or 0.0)
+        fd_rates.append((fd.expanded or 0) / fd.search_seconds if fd.search_seconds else 0.0)
+    return Row(ident, "corpus", heuristic, cost, int(statistics.median(ours_exp)), statistics.median(ours_sec),
+               statistics.median(rates), int(statistics.median(fd_exp)), statistics.median(fd_sec),
+               statistics.median(fd_rates))
 
 
 def print_table(rows: list[Row]) -> None:
@@ -107,14 +193,17 @@ def print_table(rows: list[Row]) -> None:
         print(f"{r.instance:<32} {r.heuristic:<6} {r.cost!s:>7} | {r.ours_expanded:>12} {r.ours_seconds:>8.3f} "
               f"{r.ours_rate:>9.0f} | {r.fd_expanded:>9} {r.fd_seconds:>8.4f} {fd_rate:>10} | "
               f"{'-' if r.ratio is None else f'{r.ratio:.1f}':>7}")
-    for h in sorted({r.heuristic for r in rows}):
-        ratios = [r.ratio for r in rows if r.heuristic == h and r.ratio is not None]
-        ours = [r.ours_rate for r in rows if r.heuristic == h]
-        fd = [r.fd_rate for r in rows if r.heuristic == h and r.ratio is not None]
-        if ratios:
-            print(f"median over instances, {h}: built-in {statistics.median(ours):.0f} expansions/s, "
-                  f"Fast Downward {statistics.median(fd):.0f} expansions/s, "
-                  f"median ratio {statistics.median(ratios):.1f}x")
+    groups = sorted({r.group for r in rows})
+    for group in [*groups, "all"] if len(groups) > 1 else groups:
+        for h in sorted({r.heuristic for r in rows}):
+            chosen = [r for r in rows if r.heuristic == h and group in ("all", r.group)]
+            ratios = [r.ratio for r in chosen if r.ratio is not None]
+            ours = [r.ours_rate for r in chosen]
+            fd = [r.fd_rate for r in chosen if r.ratio is not None]
+            if ratios:
+                print(f"median over {group} instances ({len(ratios)}), {h}: built-in {statistics.median(ours):.0f} "
+                      f"expansions/s, Fast Downward {statistics.median(fd):.0f} expansions/s, "
+                      f"median ratio {statistics.median(ratios):.1f}x (max {max(ratios):.1f}x)")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -124,11 +213,23 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--all", action="store_true", help="every instance of fd_costs.tsv")
     parser.add_argument("--time-limit", type=float, default=300.0)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--corpus", action="store_true", help="also the large corpus tasks of issue 13")
+    parser.add_argument("--corpus-seconds", type=float, default=10.0,
+                        help="search seconds per run on each corpus task (both planners)")
+    parser.add_argument("--ground-limit", type=float, default=120.0,
+                        help="skip a corpus pair our grounder does not ground within this many seconds")
     args = parser.parse_args(argv)
     if not (IPC / "fd_costs.tsv").is_file():
         raise SystemExit(f"IPC benchmarks not found at {IPC}")
+    heuristics = args.heuristics.split(",")
+    warm_up()
     rows = [measure(ident, d, p, h, args.repeats, args.time_limit)
-            for ident, d, p in instances(args.all) for h in args.heuristics.split(",")]
+            for ident, d, p in instances(args.all) for h in heuristics]
+    if args.corpus:
+        if not CORPUS.is_dir():
+            raise SystemExit(f"corpus not found at {CORPUS}")
+        for ident, d, p, task in corpus_tasks(args.ground_limit):
+            rows += [measure_corpus(ident, d, p, task, h, args.repeats, args.corpus_seconds) for h in heuristics]
     if args.json:
         print(json.dumps([{**asdict(r), "ratio": r.ratio} for r in rows], indent=2))
     else:

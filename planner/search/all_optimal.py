@@ -88,7 +88,10 @@ def _cut_short(c_star: int, plans: tuple[tuple[str, ...], ...], by: StoppedBy,
 
 def _memoized(h: Heuristic) -> Heuristic:
     """One heuristic value per state across phases 1 and 2: the region's Dijkstra revisits most
-    of the states A* evaluated, and LM-cut is the dominant cost of both."""
+    of the states A* evaluated, and LM-cut is the dominant cost of both. The blind heuristic
+    is returned as it is: A* recognises it (`constant_zero`) and a cache would only cost."""
+    if getattr(h, "constant_zero", False):
+        return h
     cache: dict[int, int | None] = {}
 
     def memo(state: int) -> int | None:

@@ -13,6 +13,10 @@ Choices, each for a reason:
 - Zero-cost actions are fine: they can only re-open states, never loop (g must strictly drop).
 - The budget is checked on every pop, evaluations included, and the compiled heuristics check
   the deadline inside one evaluation too, so a time limit holds whatever one evaluation costs.
+- With the blind heuristic (h = 0 everywhere) A* is uniform-cost search, and `_uniform_cost`
+  runs it with a bucket per g value instead of a heap of (f, h, order, ...) tuples: the same
+  order of expansions (FIFO among equal g, which is A*'s tie-breaking when h is 0), the same
+  plan and expansion count, without the heap's tuple comparisons and heuristic look-ups.
 """
 
 from __future__ import annotations
@@ -33,7 +37,10 @@ _UNKNOWN = -1
 def astar(task: Task, heuristic: Heuristic, budget: SearchBudget,
           successors: SuccessorGenerator | None = None) -> SearchResult:
     """Run A*; see the module docstring. `budget` bounds time, expansions, nodes and memory."""
-    return _astar(task, heuristic, budget, successors or SuccessorGenerator(task))
+    gen = successors or SuccessorGenerator(task)
+    if getattr(heuristic, "constant_zero", False):
+        return _uniform_cost(task, budget, gen)
+    return _astar(task, heuristic, budget, gen)
 
 
 def _stopped(by: StoppedBy, budget: SearchBudget, expanded: int) -> SearchResult:
@@ -97,6 +104,58 @@ def _astar(task: Task, heuristic: Heuristic, budget: SearchBudget, gen: Successo
                 hc = known - cost if known > cost else 0
             order += 1
             heappush(heap, (gc + hc, hc, order, child, gc))
+    return SearchResult("unsolvable", None, None, expanded, budget.elapsed())
+
+
+def _uniform_cost(task: Task, budget: SearchBudget, gen: SuccessorGenerator) -> SearchResult:
+    """A* with h = 0, by buckets of equal g (see the module docstring)."""
+    goal_pos, goal_neg = task.goal_pos, task.goal_neg
+    init = task.init
+    successors = gen.successors
+    g: dict[int, int] = {init: 0}
+    parent: dict[int, tuple[int, int]] = {}
+    buckets: dict[int, list[int]] = {0: [init]}
+    pending = [0]  # the g values that have a bucket, as a heap
+    expanded = 0
+    timed = budget.time_limit is not None
+    deadline = budget.deadline or 0.0
+    clock = time.perf_counter
+    max_expansions = budget.max_expansions
+    count_node = budget.count_node
+    while pending:
+        gs = heappop(pending)
+        bucket = buckets[gs]
+        # Zero-cost successors join this very bucket, behind the states already in it: the
+        # list grows while it is walked, which is the FIFO order A*'s tie-breaking gives.
+        for state in bucket:
+            if g[state] != gs:
+                continue  # reached more cheaply since, and expanded from there
+            if timed and clock() >= deadline:
+                return _stopped("time_limit", budget, expanded)
+            if state & goal_pos == goal_pos and not state & goal_neg:
+                return SearchResult("solved", _plan(task, parent, state), gs, expanded, budget.elapsed())
+            if max_expansions is not None and expanded >= max_expansions:
+                return _stopped("max_expansions", budget, expanded)
+            by = count_node()
+            if by is not None:
+                return _stopped(by, budget, expanded)
+            expanded += 1
+            last_g, last = gs, bucket
+            for i, child, cost in successors(state):
+                gc = gs + cost
+                old = g.get(child)
+                if old is not None and old <= gc:
+                    continue
+                g[child] = gc
+                parent[child] = (state, i)
+                if gc != last_g:
+                    last_g = gc
+                    last = buckets.get(gc)  # type: ignore[assignment]
+                    if last is None:
+                        last = buckets[gc] = []
+                        heappush(pending, gc)
+                last.append(child)
+        del buckets[gs]
     return SearchResult("unsolvable", None, None, expanded, budget.elapsed())
 
 

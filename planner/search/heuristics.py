@@ -40,6 +40,7 @@ def blind(task: Task, *, deadline: float | None = None) -> Heuristic:
     def h(state: int) -> int | None:
         return 0
 
+    h.constant_zero = True  # type: ignore[attr-defined]  # the searches then skip the calls
     return h
 
 

@@ -65,14 +65,19 @@ class SuccessorGenerator:
         return found
 
     def successors(self, state: int) -> list[tuple[int, int, int]]:
-        found = [(i, (state & keep) | add, cost) for pos, neg, i, keep, add, cost in self._always_moves
-                 if state & pos == pos and not state & neg]
+        # One flat loop (a comprehension per bucket would be a function call per true key atom).
+        found = []
+        append = found.append
+        for pos, neg, i, keep, add, cost in self._always_moves:
+            if state & pos == pos and not state & neg:
+                append((i, (state & keep) | add, cost))
         moves = self._moves
         keys = state & self._key_mask
         while keys:
             low = keys & -keys
             keys ^= low
-            found += [(i, (state & keep) | add, cost) for pos, neg, i, keep, add, cost in moves[low.bit_length() - 1]
-                      if state & pos == pos and not state & neg]
+            for pos, neg, i, keep, add, cost in moves[low.bit_length() - 1]:
+                if state & pos == pos and not state & neg:
+                    append((i, (state & keep) | add, cost))
         found.sort()
         return found

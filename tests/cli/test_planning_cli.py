@@ -208,3 +208,67 @@ def test_a_missing_file_is_bad_input_not_a_crash(tmp_path: Path) -> None:
     r = run_script("plan", str(tmp_path / "nope.pddl"), str(tmp_path / "nope2.pddl"))
     assert r.returncode == 2
     assert r.stderr.strip().endswith("nope.pddl:0:0: no such file") and "Traceback" not in r.stderr
+
+
+CLIQUE_DOMAIN = """(define (domain clique) (:requirements :strips :typing :action-costs)
+  (:types place)
+  (:predicates (at ?p - place) (home ?p - place) (done))
+  (:functions (total-cost) - number)
+  (:action move :parameters (?a ?b - place) :precondition (at ?a) :effect (and (not (at ?a)) (at ?b)))
+  (:action finish :parameters (?p - place) :precondition (and (at ?p) (home ?p))
+    :effect (and (done) (increase (total-cost) 1))))
+"""
+# Free moves between 8 places: loopless plans wander, and most branches are dead (see
+# tests/planner/test_search_budgets.py `clique`).
+CLIQUE_PROBLEM = """(define (problem eight) (:domain clique) (:objects p0 p1 p2 p3 p4 p5 p6 p7 - place)
+  (:init (at p1) (home p0)) (:goal (done)) (:metric minimize (total-cost)))
+"""
+
+
+def test_plan_all_optimal_names_the_budget_that_stopped_it(files) -> None:
+    paths = files(CLIQUE_DOMAIN, CLIQUE_PROBLEM)
+    r = run("plan", *paths, "--all-optimal", "--max-nodes", "300", "--json")
+    assert r.exit_code == 3
+    out = json.loads(r.stdout)
+    assert (out["status"], out["stopped_by"], out["cost"], out["complete"]) == ("limit", "--max-nodes", 1, False)
+    assert out["plans"] and all(p[-1] == "finish p0" or "finish p0" in p for p in out["plans"])
+    r = run("plan", *paths, "--all-optimal", "--max-nodes", "300")
+    assert r.exit_code == 3 and "stopped by --max-nodes: there may be more" in r.stderr
+    r = run("plan", *paths, "--max-nodes", "0", "--json")
+    assert r.exit_code == 3 and json.loads(r.stdout)["stopped_by"] == "--max-nodes"
+    r = run("plan", *paths, "--planner", "fast-downward", "--max-nodes", "5")
+    assert r.exit_code == 2 and "built-in planner options" in r.stderr
+
+
+def test_plan_time_limit_covers_the_whole_command(files) -> None:
+    r = run("plan", *files(), "--time-limit", "0", "--json")
+    assert r.exit_code == 3
+    out = json.loads(r.stdout)
+    assert (out["status"], out["stopped_by"], out["plan"]) == ("timeout", "--time-limit", None)
+    r = run("plan", *files(), "--all-optimal", "--time-limit", "0", "--json")
+    assert r.exit_code == 3 and json.loads(r.stdout)["stopped_by"] == "--time-limit"
+
+
+CORPUS = REPO.parent / "shared" / "ipc-corpus"
+# Where `plan --time-limit 1` once ran past 60 s (issue 13): grounding or LM-cut outran the clock.
+LARGE_CORPUS_PAIRS = [
+    ("childsnack-sat14-strips/domain.pddl", "childsnack-sat14-strips/child-snack_pfile05.pddl"),
+    ("hiking-agl14-strips/domain.pddl", "hiking-agl14-strips/testing-3-4-3.pddl"),
+    ("openstacks-agl14-strips/domain_p130_2.pddl", "openstacks-agl14-strips/p130_2.pddl"),
+    ("openstacks-sat14-strips/domain_p170_2.pddl", "openstacks-sat14-strips/p170_2.pddl"),
+    ("parking-sat11-strips/domain.pddl", "parking-sat11-strips/pfile08-031.pddl"),
+    ("transport-sat11-strips/domain.pddl", "transport-sat11-strips/p01.pddl"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("domain", "problem"), LARGE_CORPUS_PAIRS, ids=[d.split("/")[0] for d, _ in LARGE_CORPUS_PAIRS])
+def test_plan_time_limit_holds_on_large_corpus_tasks(domain: str, problem: str) -> None:
+    """Whichever phase the clock runs out in (grounding, which a backstop interrupts, or the
+    search, whose heuristic watches the deadline), the answer is exit 3 naming --time-limit."""
+    if not (CORPUS / domain).is_file():
+        pytest.skip(f"corpus pair not found under {CORPUS}")
+    r = run("plan", str(CORPUS / domain), str(CORPUS / problem), "--time-limit", "1", "--json")
+    assert r.exit_code == 3, r.output
+    out = json.loads(r.stdout)
+    assert (out["status"], out["stopped_by"], out["plan"]) == ("timeout", "--time-limit", None)

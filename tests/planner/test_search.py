@@ -115,3 +115,21 @@ def test_heuristics_are_admissible_and_ordered_on_every_reachable_state(source: 
         strictly_better += lm > m
     if source in ("gripper/prob01", "transport-opt08-strips/p01"):
         assert strictly_better  # LM-cut is really more informed than h^max here
+
+
+@pytest.mark.parametrize("source", ["switches", "corridor", "ring", "locked", "gripper/prob01", "blocks/probBLOCKS-4-0",
+                                    "transport-opt08-strips/p01", "parcprinter-opt11-strips/p01"])
+def test_blind_search_by_buckets_is_exactly_a_star_with_h_zero(source: str) -> None:
+    """The bucket queue used for blind search expands the same states in the same order as the
+    general A* does with a zero heuristic it does not recognise."""
+    from planner.search.astar import astar
+    from planner.search.budget import SearchBudget
+
+    task = tiny_task(source) if source in TINY else ipc_task(source)
+    fast = optimal_plan(task, heuristic="blind")
+    general = astar(task, lambda state: 0, SearchBudget())
+    assert (fast.status, fast.plan, fast.cost, fast.expanded) == (
+        general.status, general.plan, general.cost, general.expanded)
+    for k in (0, 1, 7):
+        cut = optimal_plan(task, heuristic="blind", max_expansions=k)
+        assert cut.expanded == astar(task, lambda state: 0, SearchBudget(max_expansions=k)).expanded

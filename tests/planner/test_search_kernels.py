@@ -61,9 +61,10 @@ def test_same_values_on_random_walks_through_ipc_tasks(instance_id: str) -> None
     _assert_same_values(task, random_walk_states(task, 150))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("domain", "problem"), [
     ("childsnack-sat14-strips/domain.pddl", "childsnack-sat14-strips/child-snack_pfile05.pddl"),
-    ("transport-sat11-strips/domain.pddl", "transport-sat11-strips/p01.pddl"),
+    ("hiking-agl14-strips/domain.pddl", "hiking-agl14-strips/testing-3-4-3.pddl"),
 ])
 def test_same_values_on_large_corpus_tasks(domain: str, problem: str) -> None:
     task = _corpus(domain, problem)
