@@ -4,8 +4,8 @@
                                       [--corpus] [--corpus-seconds 10]
 
 For each instance and heuristic, as medians over `--repeats` runs:
-- built-in A* (planner.search): states expanded, search CPU seconds (grounding excluded),
-  expansions per second;
+- built-in A* (planner.search): states expanded, search CPU seconds (grounding and the
+  heuristic's set-up excluded), expansions per second;
 - Fast Downward (the up-fast-downward wheel) with `astar(blind())` / `astar(lmcut())`: its own
   "Expanded N state(s)" and "Search time" (CPU time, as Fast Downward's timer measures it;
   translation excluded, as grounding is for ours). CPU time on both sides keeps the ratio fair
@@ -44,7 +44,10 @@ sys.path.insert(0, str(ROOT))
 from planner.fast_downward import solve
 from planner.grounding import ground
 from planner.pddl import load_domain, load_problem
-from planner.search import optimal_plan
+from planner.search import SearchBudget, SearchResult, optimal_plan
+from planner.search.astar import astar
+from planner.search.heuristics import HEURISTICS
+from planner.search.successors import SuccessorGenerator
 
 IPC = (ROOT / ".." / "shared" / "ipc").resolve()
 CORPUS = (ROOT / ".." / "shared" / "ipc-corpus").resolve()
@@ -102,6 +105,17 @@ def warm_up() -> None:
         optimal_plan(task, heuristic=h, max_expansions=2)
 
 
+def timed_search(task, heuristic: str, time_limit: float) -> tuple[SearchResult, float]:
+    """A* and its CPU seconds, the heuristic's and successor generator's set-up excluded (as
+    Fast Downward's "Search time" excludes its own): on tasks with tens of thousands of
+    actions, building them takes a good part of a second, which is not search speed."""
+    h = HEURISTICS[heuristic](task)
+    gen = SuccessorGenerator(task)
+    started = time.process_time()
+    result = astar(task, h, SearchBudget(time_limit=time_limit), gen)
+    return result, time.process_time() - started
+
+
 def _ground(domain: Path, problem: Path):
     d = load_domain(domain)
     return ground(d, load_problem(problem, d))
@@ -112,9 +126,9 @@ def measure(ident: str, domain: Path, problem: Path, heuristic: str, repeats: in
     ours = []
     cpu: list[float] = []
     for _ in range(repeats):
-        started = time.process_time()
-        ours.append(optimal_plan(task, heuristic=heuristic, time_limit=time_limit))
-        cpu.append(time.process_time() - started)
+        result, spent = timed_search(task, heuristic, time_limit)
+        ours.append(result)
+        cpu.append(spent)
     fd = [solve(domain, problem, search=FD_SEARCH[heuristic], time_limit=time_limit) for _ in range(repeats)]
     for r in ours + fd:
         if r.status != "solved":
@@ -166,9 +180,7 @@ def measure_corpus(ident: str, domain: Path, problem: Path, task, heuristic: str
     rates, fd_rates, ours_exp, ours_sec, fd_exp, fd_sec = [], [], [], [], [], []
     cost = None
     for _ in range(repeats):
-        cpu = time.process_time()
-        r = optimal_plan(task, heuristic=heuristic, time_limit=seconds)
-        spent = time.process_time() - cpu
+        r, spent = timed_search(task, heuristic, seconds)
         ours_exp.append(r.expanded)
         ours_sec.append(spent)
         rates.append(r.expanded / spent if spent else 0.0)

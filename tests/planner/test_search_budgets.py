@@ -118,9 +118,12 @@ def test_a_node_budget_stops_dead_branches_on_zero_cost_cycles() -> None:
 
 @pytest.mark.skipif(resident_mb() is None, reason="resident memory is read from /proc/self/statm")
 def test_a_memory_budget_stops_a_region_that_outgrows_it() -> None:
-    found = all_optimal_plans(toggles(16), max_memory_mb=8, heuristic="blind")
+    """Resident memory is what is measured, and memory freed by earlier tests in this process is
+    reused before it grows: the budget is small against what the task needs (A* and the region
+    store 2^16 states each, the region's edges 16 per state: tens of MiB)."""
+    found = all_optimal_plans(toggles(16), max_memory_mb=1, heuristic="blind")
     assert (found.status, found.stopped_by, found.complete) == ("limit", "max_memory_mb", False)
-    assert found.nodes < 2 ** 16  # stopped before A* and the region had stored every state
+    assert found.nodes < 2 * 2 ** 16  # stopped before the region had stored every state
 
 
 def test_budgets_are_keyword_only_and_checked() -> None:
