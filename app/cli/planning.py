@@ -190,7 +190,7 @@ def plan_command(
 
         plans = complete = expanded = plan = cost = None
         try:
-            with _backstop(time_limit):
+            with _backstop(max(0.0, time_limit - (time.perf_counter() - started))):
                 task = load_task(domain, problem)
         except _OutOfCommandTime:
             status, stopped_by = "timeout", "time_limit"

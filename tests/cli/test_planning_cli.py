@@ -262,7 +262,8 @@ LARGE_CORPUS_PAIRS = [
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("domain", "problem"), LARGE_CORPUS_PAIRS, ids=[d.split("/")[0] for d, _ in LARGE_CORPUS_PAIRS])
+@pytest.mark.parametrize(("domain", "problem"), LARGE_CORPUS_PAIRS,
+                         ids=[d.split("/")[0] for d, _ in LARGE_CORPUS_PAIRS])
 def test_plan_time_limit_holds_on_large_corpus_tasks(domain: str, problem: str) -> None:
     """Whichever phase the clock runs out in (grounding, which a backstop interrupts, or the
     search, whose heuristic watches the deadline), the answer is exit 3 naming --time-limit."""
