@@ -15,7 +15,6 @@ import csv
 import io
 import json
 import re
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -23,7 +22,7 @@ from typing import Any
 
 import httpx
 import pytest
-from browser_support import BIN, REPO, LiveServer, audit, open_browser
+from browser_support import REPO, audit, open_browser
 from sqlalchemy import create_engine, select
 from sqlalchemy.orm import Session
 
@@ -32,6 +31,8 @@ sys.path.insert(0, str(REPO / "tests" / "app"))
 from admin_support import table1_answers, take_part  # noqa: E402
 
 from app.models import Assignment, HumanModelVersion, Label, Participant, Plan, QuestionnaireAnswer  # noqa: E402
+from app.pilot.server import LocalServer as LiveServer  # noqa: E402
+from app.pilot.server import cli  # noqa: E402
 from app.services.importer import load_package  # noqa: E402
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -41,10 +42,9 @@ KEPT = ["q1", "q2", "q4", "q5", "q6", "q8"]
 
 
 def create_user(server: LiveServer, email: str, role: str) -> None:
-    result = subprocess.run([str(BIN / "explicable"), "user", "create", email, "--role", role, "--password-stdin"],
-                            input=PASSWORD + "\n", env=server.env, cwd=REPO, capture_output=True, text=True,
-                            timeout=120)
-    assert result.returncode == 0, result.stderr
+    out = cli(server.env, "user", "create", email, "--role", role, "--password-stdin", stdin=PASSWORD + "\n",
+              cwd=REPO)
+    assert "account created" in out
 
 
 def log_in(page, server: LiveServer, email: str) -> None:  # type: ignore[no-untyped-def]

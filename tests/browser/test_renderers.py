@@ -14,7 +14,7 @@ import re
 from typing import Any
 
 import pytest
-from browser_support import LiveServer
+from browser_support import LocalServer as LiveServer
 from sqlalchemy import create_engine, select
 from sqlalchemy.orm import Session
 
