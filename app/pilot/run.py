@@ -82,28 +82,54 @@ def true_models(study: Study, config: PilotConfig) -> list[tuple[TrueModel, floa
     return [(main, 1.0)] + [(model(path.name, path), share) for path, share in config.mix]
 
 
+@dataclass(frozen=True)
+class _Target:
+    url: str
+    email: str
+    password: str
+    env: dict[str, str] | None   # the local server's environment; None for a server given by URL
+
+
 @contextmanager
-def _server(config: PilotConfig) -> Iterator[tuple[str, str, str]]:
-    """(url, admin email, password): a fresh local server with its own admin, or the given one."""
+def _server(config: PilotConfig) -> Iterator[_Target]:
+    """A fresh local server with its own admin, or the server the configuration names."""
     if config.url is not None:
         if not config.admin:
             raise ValueError("a pilot against --url needs --admin EMAIL (password in EXPLICABLE_ADMIN_PASSWORD)")
         password = os.environ.get("EXPLICABLE_ADMIN_PASSWORD")
         if not password:
             raise ValueError("set EXPLICABLE_ADMIN_PASSWORD to the password of the admin account")
-        yield config.url, config.admin, password
+        yield _Target(config.url, config.admin, password, None)
         return
     password = secrets.token_urlsafe(18)
     with local_server(config.out / "server") as server:
         cli(server.env, "user", "create", PILOT_ADMIN, "--role", "admin", "--password-stdin", stdin=password + "\n")
-        yield server.url, PILOT_ADMIN, password
+        yield _Target(server.url, PILOT_ADMIN, password, server.env)
 
 
-def run_pilot(config: PilotConfig, *, loop: Callable[[AdminConsole, str, _Clock], dict[str, Any]],
-              on_stage: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run the pilot and write its report; the report's JSON. `loop` runs the stages between the
-    approved human model and the test phase (retrain, generate, publish) and returns the trained
-    model's metadata (`heldout_r2` at least)."""
+def command_loop(target: _Target, slug: str, clock: _Clock, *, time_limit: float) -> dict[str, Any]:
+    """Retrain, approve the model, generate and publish with the loop's commands, run against the
+    local server's database (the same job code the console's jobs run)."""
+    if target.env is None:
+        raise ValueError("the console has no pages for retraining and generation yet: a pilot against --url "
+                         "cannot run them; run the pilot on a local server (without --url)")
+    env = target.env
+    with clock.stage("retrain"):
+        trained = json.loads(cli(env, "study", "retrain", slug, "--json"))
+    result = trained.get("result") or {}
+    chosen = next((s for s in result.get("scores", []) if s["algorithm"] == result.get("chosen")), {})
+    cli(env, "study", "approve-model", slug, str(result["model_version"]))
+    with clock.stage("generate"):
+        cli(env, "study", "generate", slug, "--json", "--time-limit", str(time_limit))
+    with clock.stage("publish"):
+        cli(env, "study", "publish", slug, "--json", "--no-switch")
+    return {"heldout_r2": chosen.get("heldout_r2"), "algorithm": result.get("chosen"),
+            "model_version": result.get("model_version")}
+
+
+def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = None,
+              search_seconds: float = 60.0) -> dict[str, Any]:
+    """Run the pilot and write its report into `config.out`; the report's JSON."""
     study = load_study(config.study)
     slug = study.slug
     clock = _Clock(on_stage=on_stage)
@@ -111,9 +137,10 @@ def run_pilot(config: PilotConfig, *, loop: Callable[[AdminConsole, str, _Clock]
     problems = [p.problem for p in study.problems]
     with ExitStack() as stack:
         with clock.stage("setup"):
-            url, email, password = stack.enter_context(_server(config))
+            target = stack.enter_context(_server(config))
+            url = target.url
             console = AdminConsole(stack.enter_context(FormBrowser.connect(url)))
-            console.login(email, password)
+            console.login(target.email, target.password)
             if not console.has_study(slug):
                 console.import_package(config.study)
             console.switch_phase(slug, "train")
@@ -123,7 +150,7 @@ def run_pilot(config: PilotConfig, *, loop: Callable[[AdminConsole, str, _Clock]
                       dwell=config.dwell, concurrency=config.concurrency)
         with clock.stage("human_model"):
             console.approve_human_model(slug)
-        model_meta = loop(console, slug, clock)
+        model_meta = command_loop(target, slug, clock, time_limit=search_seconds)
         console.switch_phase(slug, "test")
         with clock.stage("test"):
             testers = population(models, config.test_participants, noise=config.noise, seed=config.seed + 1)
