@@ -11,12 +11,14 @@ and violated equalities, prune an instantiation.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from operator import itemgetter
+from typing import Any
 
 from planner.errors import PDDLValidationError
 from planner.pddl.model import EQUALITY, Action, Atom, Domain, FunctionTerm, Literal, Parameter, Problem
-from planner.pddl.parser import is_subtype
+from planner.pddl.parser import ancestors
 from planner.task import GroundAction, Task
 
 Fact = tuple[str, tuple[str, ...]]
@@ -55,15 +57,163 @@ def objects_by_type(domain: Domain, problem: Problem) -> dict[str, list[str]]:
     parents = domain.type_parents()
     everything = {c.name: c.type for c in domain.constants}
     everything.update({o.name: o.type for o in problem.objects})
-    types = {"object", *parents}
-    return {t: sorted(o for o, ot in everything.items() if is_subtype(ot, t, parents)) for t in types}
+    found: dict[str, list[str]] = {t: [] for t in ("object", *parents)}
+    for o, ot in everything.items():
+        for t in ancestors(ot, parents):
+            found.setdefault(t, []).append(o)
+    return {t: sorted(objs) for t, objs in found.items()}
 
 
 def _substitute(args: tuple[str, ...], binding: dict[str, str]) -> tuple[str, ...]:
     return tuple(binding.get(a, a) for a in args)
 
 
+def _getter(terms: tuple[str, ...], slot: dict[str, int]) -> Callable[[tuple[str, ...]], tuple[str, ...]]:
+    """A function from an instantiation's values (parameters, then the schema's constants) to
+    the ground arguments of `terms`; `itemgetter` keeps the work in C."""
+    positions = [slot[t] for t in terms]
+    if len(positions) > 1:
+        return itemgetter(*positions)  # type: ignore[return-value]
+    if positions:
+        i = positions[0]
+        return lambda values: (values[i],)
+    return lambda values: ()
+
+
+class _Template:
+    """One action schema compiled for instantiation: every atom of it as (predicate, getter)."""
+
+    def __init__(self, schema: Action, grounder: _Grounder) -> None:
+        self.schema = schema
+        self.grounder = grounder
+        terms = [t for lit in schema.precondition for t in lit.atom.args]
+        terms += [t for a in (*schema.add_effects, *schema.del_effects) for t in a.args]
+        if isinstance(schema.cost, FunctionTerm):
+            terms += schema.cost.args
+        self.constants = tuple(dict.fromkeys(t for t in terms if not t.startswith("?")))
+        slot = {p.name: i for i, p in enumerate(schema.parameters)}
+        slot.update({c: len(slot) + j for j, c in enumerate(self.constants)})
+        self.equalities = [(slot[lit.atom.args[0]], slot[lit.atom.args[1]], lit.positive)
+                           for lit in schema.precondition if lit.atom.predicate == EQUALITY]
+        self.pre_pos = [(lit.atom.predicate, _getter(lit.atom.args, slot)) for lit in schema.precondition
+                        if lit.positive and lit.atom.predicate != EQUALITY]
+        negatives = [lit.atom for lit in schema.precondition if not lit.positive and lit.atom.predicate != EQUALITY]
+        self.static_neg = [(a.predicate, _getter(a.args, slot)) for a in negatives if a.predicate in grounder.static]
+        self.pre_neg = [(a.predicate, _getter(a.args, slot)) for a in negatives if a.predicate not in grounder.static]
+        self.add = [(a.predicate, _getter(a.args, slot)) for a in schema.add_effects]
+        self.delete = [(a.predicate, _getter(a.args, slot)) for a in schema.del_effects]
+        self.cost_term = (schema.cost.name, _getter(schema.cost.args, slot)) if isinstance(
+            schema.cost, FunctionTerm) else None
+
+    def instantiate(self, args: tuple[str, ...]) -> _Instance | None:
+        """The ground action for parameter values `args`; None when an equality or a static
+        negative precondition rules it out."""
+        values = args + self.constants
+        for i, j, positive in self.equalities:
+            if (values[i] == values[j]) != positive:
+                return None
+        init = self.grounder.init
+        for pred, get in self.static_neg:
+            if (pred, get(values)) in init:
+                return None
+        name = " ".join((self.schema.name, *args))
+        return _Instance(name, self.schema.name, args,
+                         tuple({(p, get(values)): None for p, get in self.pre_pos}),
+                         tuple({(p, get(values)): None for p, get in self.pre_neg}),
+                         tuple({(p, get(values)): None for p, get in self.add}),
+                         tuple({(p, get(values)): None for p, get in self.delete}),
+                         self._cost(values, name))
+
+    def _cost(self, values: tuple[str, ...], name: str) -> int:
+        cost = self.schema.cost
+        if cost is None:
+            return self.grounder.domain.default_cost
+        if isinstance(cost, int):
+            return cost
+        assert isinstance(cost, FunctionTerm) and self.cost_term is not None
+        key = (cost.name, self.cost_term[1](values))
+        value = self.grounder.values.get(key)
+        if value is None:
+            raise PDDLValidationError(
+                f"the cost of '{name}' is {fact_name(key)}, which {self.grounder.problem.source} does not "
+                "define in its :init", cost.pos.file, cost.pos.line, cost.pos.column)
+        if value < 0:
+            raise PDDLValidationError(f"the cost of '{name}' is negative ({fact_name(key)} = {value})",
+                                      self.grounder.problem.source, 0, 0)
+        return value
+
+
+Binds = tuple[tuple[int, str, "set[str]", bool], ...]
+# A test run as soon as its variables are bound: ("eq", a, b, positive) over variables or
+# constants, or ("static", predicate, terms) for a negative precondition on a static predicate.
+Test = tuple[Any, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class _Step:
+    """One positive precondition atom in a join plan, matched against reached facts.
+
+    `key_terms` give the lookup key (constants, or variables bound by earlier steps) for the
+    index of `predicate` on `key_positions`; `binds` are the other positions: (position,
+    variable, objects allowed by its type, whether this position first binds it in this atom);
+    `tests` are the equalities and static negative preconditions this step completes.
+    """
+
+    predicate: str
+    key_positions: tuple[int, ...]
+    key_terms: tuple[tuple[bool, str], ...]
+    binds: Binds
+    tests: tuple[Test, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class _Trigger:
+    """Join plan of schema `schema` for when the fact just taken matches its precondition `atom`."""
+
+    schema: int
+    atom: Atom
+    constants: tuple[tuple[int, str], ...]
+    binds: Binds
+    tests: tuple[Test, ...]
+    steps: tuple[_Step, ...]
+
+
+def _bind(args: tuple[str, ...], binds: Binds, binding: dict[str, str]) -> dict[str, str] | None:
+    """`binding` extended by matching a fact's `args` at the `binds` positions, or None on a clash."""
+    new = dict(binding)
+    for i, var, allowed, first in binds:
+        value = args[i]
+        if first:
+            if value not in allowed:
+                return None
+            new[var] = value
+        elif new[var] != value:
+            return None
+    return new
+
+
+def _passes(tests: tuple[Test, ...], binding: dict[str, str], init: frozenset[Fact]) -> bool:
+    for test in tests:
+        if test[0] == "eq":
+            _, a, b, positive = test
+            if (binding.get(a, a) == binding.get(b, b)) != positive:
+                return False
+        elif (test[1], tuple([binding.get(t, t) for t in test[2]])) in init:
+            return False
+    return True
+
+
 class _Grounder:
+    """Relaxed reachability as Fast Downward's translator computes it: a queue of facts.
+
+    Each reached fact is taken from the queue once; for every positive precondition atom it
+    matches, the other positive preconditions are joined against the facts taken so far (itself
+    included), through indexes keyed on the argument positions a join step already knows. An
+    instantiation is found when its last precondition fact is taken, so the work follows the size
+    of the output, not rounds times everything reached. Equalities and negative preconditions on
+    static predicates prune a partial binding as soon as their variables are bound.
+    """
+
     def __init__(self, domain: Domain, problem: Problem) -> None:
         self.domain = domain
         self.problem = problem
@@ -73,131 +223,130 @@ class _Grounder:
         changing = {atom.predicate for a in domain.actions for atom in (*a.add_effects, *a.del_effects)}
         self.static = {p.name for p in domain.predicates} - changing
         self.values = {(f.term.name, f.term.args): f.value for f in problem.numeric_init}
+        self.schemas = domain.actions
+        self.templates = [_Template(a, self) for a in self.schemas]
+        self.positives = [tuple(dict.fromkeys(lit.atom for lit in a.precondition
+                                              if lit.positive and lit.atom.predicate != EQUALITY))
+                          for a in self.schemas]
+        self.free = [[p for p in a.parameters if not any(p.name in atom.args for atom in pos)]
+                     for a, pos in zip(self.schemas, self.positives)]
+        self.triggers: dict[str, list[_Trigger]] = defaultdict(list)
+        # indexes[predicate][key positions][key values] -> the argument tuples taken so far
+        self.indexes: dict[str, dict[tuple[int, ...], dict[tuple[str, ...], list[tuple[str, ...]]]]] = (
+            defaultdict(dict))
+        for k in range(len(self.schemas)):
+            for atom in self.positives[k]:
+                self.triggers[atom.predicate].append(self._plan(k, atom))
+
+    def _binds(self, atom: Atom, bound: set[str], types: dict[str, str]) -> Binds:
+        """The positions of `atom` that are not keys: first occurrences bind, repeats compare."""
+        out = []
+        seen: set[str] = set()
+        for i, term in enumerate(atom.args):
+            if term.startswith("?") and term not in bound:
+                out.append((i, term, self.allowed[types[term]], term not in seen))
+                seen.add(term)
+        return tuple(out)
+
+    def _tests(self, k: int, before: set[str], after: set[str]) -> tuple[Test, ...]:
+        """The tests of schema `k` whose variables are all bound in `after` but not in `before`."""
+        tests: list[Test] = []
+        for lit in self.schemas[k].precondition:
+            if lit.positive and lit.atom.predicate != EQUALITY:
+                continue
+            if not lit.positive and lit.atom.predicate != EQUALITY and lit.atom.predicate not in self.static:
+                continue
+            variables = {t for t in lit.atom.args if t.startswith("?")}
+            if variables <= after and not variables <= before:
+                if lit.atom.predicate == EQUALITY:
+                    tests.append(("eq", lit.atom.args[0], lit.atom.args[1], lit.positive))
+                else:
+                    tests.append(("static", lit.atom.predicate, lit.atom.args))
+        return tuple(tests)
+
+    def _plan(self, k: int, trigger: Atom) -> _Trigger:
+        """Greedy join order: next the atom with most known positions, then fewest new variables."""
+        types = {p.name: p.type for p in self.schemas[k].parameters}
+        binds = self._binds(trigger, set(), types)
+        bound = {t for t in trigger.args if t.startswith("?")}
+        tests = self._tests(k, set(), bound)
+        rest = [a for a in self.positives[k] if a is not trigger]
+        steps: list[_Step] = []
+        while rest:
+            best = max(rest, key=lambda a: (sum(1 for t in a.args if t in bound or not t.startswith("?")),
+                                            -len(set(a.args) - bound)))
+            rest.remove(best)
+            keys = tuple(i for i, t in enumerate(best.args) if t in bound or not t.startswith("?"))
+            key_terms = tuple((best.args[i].startswith("?"), best.args[i]) for i in keys)
+            after = bound | {t for t in best.args if t.startswith("?")}
+            steps.append(_Step(best.predicate, keys, key_terms, self._binds(best, bound, types),
+                               self._tests(k, bound, after)))
+            self.indexes[best.predicate].setdefault(keys, {})
+            bound = after
+        constants = tuple((i, t) for i, t in enumerate(trigger.args) if not t.startswith("?"))
+        return _Trigger(k, trigger, constants, binds, tests, tuple(steps))
 
     def explore(self) -> _Explored:
         reached: set[Fact] = set(self.init)
-        instances: dict[str, _Instance] = {}
-        changed = True
-        while changed:
-            changed = False
-            by_pred: dict[str, list[tuple[str, ...]]] = defaultdict(list)
-            for pred, args in reached:
-                by_pred[pred].append(args)
-            for schema in self.domain.actions:
-                for binding in self._bindings(schema, by_pred):
-                    args = tuple(binding[p.name] for p in schema.parameters)
-                    name = " ".join((schema.name, *args))
-                    if name in instances:
-                        continue
-                    inst = self._instantiate(schema, binding, args, name)
-                    if inst is None:
-                        continue
-                    instances[name] = inst
+        queue: list[Fact] = list(self.init)
+        instances: dict[tuple[int, tuple[str, ...]], _Instance | None] = {}
+
+        def emit(k: int, binding: dict[str, str]) -> None:
+            params = self.schemas[k].parameters
+            for full in self._complete(self.free[k], 0, binding):
+                args = tuple([full[p.name] for p in params])
+                key = (k, args)
+                if key in instances:
+                    continue
+                inst = instances[key] = self.templates[k].instantiate(args)
+                if inst is not None:
                     for fact in inst.add:
                         if fact not in reached:
                             reached.add(fact)
-                            changed = True
-        ordered = tuple(instances[n] for n in sorted(instances))
+                            queue.append(fact)
+
+        for k, pos in enumerate(self.positives):
+            if not pos:
+                emit(k, {})
+        head = 0
+        while head < len(queue):
+            pred, args = queue[head]
+            head += 1
+            for keys, index in self.indexes.get(pred, {}).items():
+                index.setdefault(tuple([args[i] for i in keys]), []).append(args)
+            for trig in self.triggers.get(pred, ()):
+                if any(args[i] != c for i, c in trig.constants):
+                    continue
+                binding = _bind(args, trig.binds, {})
+                if binding is not None and _passes(trig.tests, binding, self.init):
+                    self._join(trig, 0, binding, emit)
+        ordered = tuple(sorted((i for i in instances.values() if i is not None), key=lambda i: i.name))
         return _Explored(frozenset(reached), ordered, self.init, self.problem.goal)
 
-    def _bindings(self, schema: Action, by_pred: dict[str, list[tuple[str, ...]]]) -> Iterator[dict[str, str]]:
-        params = {p.name: p for p in schema.parameters}
-        positives = [lit.atom for lit in schema.precondition if lit.positive and lit.atom.predicate != EQUALITY]
-        order = self._join_order(positives, by_pred)
-        free = [p for p in schema.parameters
-                if not any(p.name in atom.args for atom in positives)]
-
-        def join(k: int, binding: dict[str, str]) -> Iterator[dict[str, str]]:
-            if k == len(order):
-                yield from self._complete(free, 0, binding)
-                return
-            atom = order[k]
-            for fact_args in by_pred.get(atom.predicate, ()):
-                new = dict(binding)
-                ok = True
-                for term, value in zip(atom.args, fact_args):
-                    if term.startswith("?"):
-                        bound = new.get(term)
-                        if bound is None:
-                            if value not in self.allowed[params[term].type]:
-                                ok = False
-                                break
-                            new[term] = value
-                        elif bound != value:
-                            ok = False
-                            break
-                    elif term != value:
-                        ok = False
-                        break
-                if ok:
-                    yield from join(k + 1, new)
-
-        yield from join(0, {})
+    def _join(self, trig: _Trigger, s: int, binding: dict[str, str],
+              emit: Callable[[int, dict[str, str]], None]) -> None:
+        if s == len(trig.steps):
+            emit(trig.schema, binding)
+            return
+        step = trig.steps[s]
+        key = tuple([binding[t] if var else t for var, t in step.key_terms])
+        for args in self.indexes[step.predicate][step.key_positions].get(key, ()):
+            new = _bind(args, step.binds, binding)
+            if new is not None and (not step.tests or _passes(step.tests, new, self.init)):
+                self._join(trig, s + 1, new, emit)
 
     def _complete(self, free: list[Parameter], i: int, binding: dict[str, str]) -> Iterator[dict[str, str]]:
+        """Extend `binding` over the parameters no positive precondition binds, by their types.
+
+        A type without objects gives no instantiation at all. (This used to `del` a key it had
+        never set, a KeyError on organic-synthesis-split, whose schemas have such parameters.)
+        """
         if i == len(free):
             yield binding
             return
         p = free[i]
         for obj in self.objects[p.type]:
-            binding[p.name] = obj
-            yield from self._complete(free, i + 1, binding)
-        del binding[p.name]
-
-    @staticmethod
-    def _join_order(atoms: list[Atom], by_pred: dict[str, list[tuple[str, ...]]]) -> list[Atom]:
-        """Greedy: next the atom sharing most variables with those already placed, then the rarest."""
-        remaining = list(atoms)
-        placed: set[str] = set()
-        order: list[Atom] = []
-        while remaining:
-            best = max(remaining, key=lambda a: (sum(1 for t in a.args if t in placed),
-                                                 -len(by_pred.get(a.predicate, ()))))
-            remaining.remove(best)
-            order.append(best)
-            placed.update(t for t in best.args if t.startswith("?"))
-        return order
-
-    def _instantiate(self, schema: Action, binding: dict[str, str], args: tuple[str, ...],
-                     name: str) -> _Instance | None:
-        pre_pos: list[Fact] = []
-        pre_neg: list[Fact] = []
-        for lit in schema.precondition:
-            ground = _substitute(lit.atom.args, binding)
-            if lit.atom.predicate == EQUALITY:
-                if (ground[0] == ground[1]) != lit.positive:
-                    return None
-                continue
-            fact = (lit.atom.predicate, ground)
-            if lit.positive:
-                pre_pos.append(fact)
-            elif lit.atom.predicate in self.static:
-                if fact in self.init:
-                    return None
-            else:
-                pre_neg.append(fact)
-        add = tuple(dict.fromkeys((a.predicate, _substitute(a.args, binding)) for a in schema.add_effects))
-        delete = tuple(dict.fromkeys((a.predicate, _substitute(a.args, binding)) for a in schema.del_effects))
-        return _Instance(name, schema.name, args, tuple(dict.fromkeys(pre_pos)), tuple(dict.fromkeys(pre_neg)),
-                         add, delete, self._cost(schema, binding, name))
-
-    def _cost(self, schema: Action, binding: dict[str, str], name: str) -> int:
-        cost = schema.cost
-        if cost is None:
-            return self.domain.default_cost
-        if isinstance(cost, int):
-            return cost
-        assert isinstance(cost, FunctionTerm)
-        key = (cost.name, _substitute(cost.args, binding))
-        value = self.values.get(key)
-        if value is None:
-            raise PDDLValidationError(
-                f"the cost of '{name}' is {fact_name(key)}, which {self.problem.source} does not define "
-                "in its :init", cost.pos.file, cost.pos.line, cost.pos.column)
-        if value < 0:
-            raise PDDLValidationError(f"the cost of '{name}' is negative ({fact_name(key)} = {value})",
-                                      self.problem.source, 0, 0)
-        return value
+            yield from self._complete(free, i + 1, {**binding, p.name: obj})
 
 
 def _build(explored: _Explored, index: dict[Fact, int], atoms: tuple[str, ...],

@@ -36,10 +36,30 @@ class Parameter:
 
 @dataclass(frozen=True, slots=True)
 class TypeDef:
-    """A declared type and its parent (`object` at the root)."""
+    """One declaration `name - parent` of the `:types` section (`object` at the root).
+
+    A type declared under two parents (`area - object` and `area crate - surface`, as in the IPC
+    storage domain) has one `TypeDef` per parent and is a subtype of each, as Fast Downward reads it.
+    """
 
     name: str
     parent: str = OBJECT
+
+
+def either_type(alternatives: tuple[str, ...]) -> str:
+    """The type text of `(either a b)`; only predicate declarations use it (as Fast Downward allows)."""
+    return "(either " + " ".join(alternatives) + ")"
+
+
+def type_alternatives(type_name: str) -> tuple[str, ...]:
+    """The types an argument type admits: `(either a b)` admits a and b, a type name itself.
+
+    Type names cannot contain parentheses, so the `(either ...)` text cannot be mistaken for one;
+    keeping it as text lets the printer write it back unchanged.
+    """
+    if type_name.startswith("(either "):
+        return tuple(type_name[len("(either "):-1].split())
+    return (type_name,)
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,9 +149,12 @@ class Domain:
         """Cost of an action without a cost effect: 0 under `:action-costs` (IPC), else 1."""
         return 0 if self.has_action_costs else 1
 
-    def type_parents(self) -> dict[str, str]:
-        """Each declared type's parent; `object` has none."""
-        return {t.name: t.parent for t in self.types}
+    def type_parents(self) -> dict[str, tuple[str, ...]]:
+        """Each declared type's parents in declaration order (usually one); `object` has none."""
+        parents: dict[str, tuple[str, ...]] = {}
+        for t in self.types:
+            parents[t.name] = (*parents.get(t.name, ()), t.parent)
+        return parents
 
     def action(self, name: str) -> Action | None:
         for a in self.actions:

@@ -8,7 +8,18 @@ Fast Downward's translator silently drops an action whose parameter has an undef
 
 Supported fragment: `:strips :typing :negative-preconditions :equality :action-costs` (costs as
 numbers or as function values), constants, type inheritance, keywords in any case. Other features
-are refused with `PDDLUnsupportedError` at the place they are used.
+are refused with `PDDLUnsupportedError` at the place they are used, in one sentence naming the
+feature ("universal quantification ('forall') is not supported (effect of action 'a')"); the
+requirements a domain declares are not what decides, its text is.
+
+Where PDDL leaves room, the reader decides as Fast Downward's translator does, so that a domain
+one planner accepts the other accepts too:
+- a type declared under two parents (`area - object` ... `area crate - surface`, IPC storage) is a
+  subtype of both (Fast Downward takes the transitive closure of every `child - parent` pair);
+- `(either t1 t2)` is accepted as an argument type in `:predicates` only, as there;
+- a predicate declaration may repeat a variable name (`(in ?obj ?obj)`, IPC logistics00): the
+  names of a declaration bind nothing;
+- a name ends at `?`: `(aircraft?a)` reads as `(aircraft ?a)` (see planner/pddl/sexpr.py).
 """
 
 from __future__ import annotations
@@ -33,6 +44,8 @@ from planner.pddl.model import (
     PredicateDef,
     Problem,
     TypeDef,
+    either_type,
+    type_alternatives,
 )
 from planner.pddl.sexpr import SExpr, SList, Symbol, parse_sexprs
 
@@ -46,14 +59,25 @@ KNOWN_REQUIREMENTS = frozenset({
     ":safety-constraints", ":expression-evaluation", ":time", ":duration-inequalities",
     ":continuous-effects", ":non-deterministic", ":probabilistic-effects",
 })
+# Each is the subject of "... is not supported", so each is singular.
 UNSUPPORTED_FORMULAS = {
-    "or": "disjunctive preconditions ('or')",
-    "imply": "implications ('imply')",
-    "exists": "existential preconditions ('exists')",
+    "or": "disjunction ('or')",
+    "imply": "implication ('imply')",
+    "exists": "existential quantification ('exists')",
     "forall": "universal quantification ('forall')",
-    "when": "conditional effects ('when')",
-    "either": "'either' types",
+    "when": "a conditional effect ('when')",
+    "either": "an 'either' type",
 }
+NUMERIC_COMPARISONS = frozenset({"<", "<=", ">", ">="})
+UNSUPPORTED_SECTIONS = {
+    ":derived": "a derived predicate (':derived')",
+    ":durative-action": "a durative action (':durative-action')",
+    ":constraints": "a constraint section (':constraints')",
+    ":process": "a PDDL+ process (':process')",
+    ":event": "a PDDL+ event (':event')",
+}
+SUPPORTED = ("supported: STRIPS actions with typing, negative preconditions, equality and "
+             "action costs")
 
 
 class _Reader:
@@ -115,8 +139,13 @@ class _Reader:
                 raise self.parse_error(sec, "expected a section keyword such as ':action' or ':init'")
         return define, name, sections
 
-    def typed_list(self, items: tuple[SExpr, ...], what: str, variables: bool) -> list[tuple[Symbol, Symbol | None]]:
-        """Read `a b - t c` into (name, type-symbol-or-None) pairs, in order."""
+    def typed_list(self, items: tuple[SExpr, ...], what: str, variables: bool,
+                   either_allowed: bool = False) -> list[tuple[Symbol, Symbol | None]]:
+        """Read `a b - t c` into (name, type-symbol-or-None) pairs, in order.
+
+        With `either_allowed`, `- (either t1 t2)` gives a type symbol whose text is
+        `either_type((t1, t2))`, positioned at the `(either`.
+        """
         result: list[tuple[Symbol, Symbol | None]] = []
         pending: list[Symbol] = []
         i = 0
@@ -127,9 +156,16 @@ class _Reader:
                     raise self.parse_error(node, f"'-' must be followed by a type in the {what}")
                 type_node = items[i + 1]
                 if isinstance(type_node, SList):
-                    if type_node.head() == "either":
-                        raise self.unsupported(type_node, "'either' types are not supported")
-                    raise self.parse_error(type_node, f"expected a type name after '-' in the {what}")
+                    if type_node.head() != "either":
+                        raise self.parse_error(type_node, f"expected a type name after '-' in the {what}")
+                    if not either_allowed:
+                        raise self.unsupported(type_node, f"an 'either' type is not supported in the {what}; "
+                                                          "only predicate declarations may use one")
+                    alternatives = [self.expect_name(t, "a type name in '(either ...)'") for t in type_node.items[1:]]
+                    if not alternatives:
+                        raise self.parse_error(type_node, f"'(either)' names no type in the {what}")
+                    type_node = Symbol(either_type(tuple(t.text for t in alternatives)),
+                                       type_node.line, type_node.column)
                 if not pending:
                     raise self.parse_error(node, f"'-' with no names before it in the {what}")
                 result.extend((p, type_node) for p in pending)
@@ -151,7 +187,7 @@ class _DomainReader(_Reader):
     def read(self, text: str) -> Domain:
         _, name, sections = self.header(parse_sexprs(text, self.filename), "domain")
         self.requirements: list[str] = []
-        self.types: dict[str, str] = {}
+        self.types: dict[str, list[str]] = {}
         self.type_pos: dict[str, Symbol] = {}
         self.constants: dict[str, Parameter] = {}
         self.predicates: dict[str, PredicateDef] = {}
@@ -182,15 +218,14 @@ class _DomainReader(_Reader):
                 if any(a.name == action.name for a in actions):
                     raise self.invalid(sec.items[1], f"action '{action.name}' is defined twice")
                 actions.append(action)
-            elif key in (":derived", ":durative-action", ":constraints", ":process", ":event"):
-                raise self.unsupported(sec, f"'{key}' is not supported (supported: STRIPS actions with "
-                                            "typing, negative preconditions, equality and action costs)")
+            elif key in UNSUPPORTED_SECTIONS:
+                raise self.unsupported(sec, f"{UNSUPPORTED_SECTIONS[key]} is not supported ({SUPPORTED})")
             else:
                 raise self.parse_error(sec, f"unknown domain section '{key}'")
         return Domain(
             name=name,
             requirements=tuple(self.requirements),
-            types=tuple(TypeDef(t, p) for t, p in self.types.items()),
+            types=tuple(TypeDef(t, p) for t, parents in self.types.items() for p in parents),
             constants=tuple(self.constants.values()),
             predicates=tuple(self.predicates.values()),
             functions=tuple(self.functions.values()),
@@ -207,33 +242,41 @@ class _DomainReader(_Reader):
                 self.requirements.append(sym.text)
 
     def _types(self, sec: SList) -> None:
+        """Read `:types`; a type declared again under another parent gains that parent too.
+
+        This is Fast Downward's reading (every `child - parent` pair is an edge of the type
+        hierarchy), needed by the IPC storage domain; repeating a pair changes nothing.
+        """
         declared = self.typed_list(sec.items[1:], ":types section", variables=False)
         for sym, parent in declared:
             if sym.text == OBJECT:
                 continue
-            if sym.text in self.types:
-                raise self.invalid(sym, f"type '{sym.text}' is declared twice")
-            self.types[sym.text] = parent.text if parent else OBJECT
-            self.type_pos[sym.text] = sym
+            parents = self.types.setdefault(sym.text, [])
+            ptext = parent.text if parent else OBJECT
+            if ptext not in parents:
+                parents.append(ptext)
+            self.type_pos.setdefault(sym.text, sym)
         # A type named only as a parent is implicitly declared, as every IPC planner reads it.
         for sym, parent in declared:
             if parent is not None and parent.text != OBJECT and parent.text not in self.types:
-                self.types[parent.text] = OBJECT
+                self.types[parent.text] = [OBJECT]
                 self.type_pos[parent.text] = parent
         for t in self.types:
-            seen = {t}
-            p = self.types[t]
-            while p != OBJECT:
-                if p in seen:
-                    raise self.invalid(self.type_pos[t], f"type '{t}' is its own ancestor (cyclic :types)")
-                seen.add(p)
-                p = self.types[p]
+            self._check_acyclic(t, [t])
+
+    def _check_acyclic(self, t: str, path: list[str]) -> None:
+        for p in self.types[path[-1]]:
+            if p == t:
+                raise self.invalid(self.type_pos[t], f"type '{t}' is its own ancestor (cyclic :types)")
+            if p != OBJECT and p not in path:
+                self._check_acyclic(t, [*path, p])
 
     def check_type(self, sym: Symbol | None) -> str:
         if sym is None:
             return OBJECT
-        if sym.text != OBJECT and sym.text not in self.types:
-            raise self.invalid(sym, f"unknown type '{sym.text}'")
+        for t in type_alternatives(sym.text):
+            if t != OBJECT and t not in self.types:
+                raise self.invalid(sym, f"unknown type '{t}'")
         return sym.text
 
     def _constants(self, sec: SList) -> None:
@@ -243,17 +286,23 @@ class _DomainReader(_Reader):
             self.constants[sym.text] = Parameter(sym.text, self.check_type(tsym), self.pos(sym))
 
     def _signature(self, node: SExpr, what: str) -> tuple[Symbol, tuple[Parameter, ...]]:
+        """A predicate or function declaration. Its variable names bind nothing, so a repeated
+        name (`(in ?obj ?obj)`, IPC logistics00) is harmless and accepted, as Fast Downward does;
+        `(either ...)` argument types are accepted for predicates, as there."""
         lst = self.expect_list(node, f"a {what} declaration such as '(name ?x - type)'")
         if not lst.items:
             raise self.parse_error(lst, f"empty {what} declaration")
         name = self.expect_name(lst.items[0], f"a {what} name")
-        params = self._parameters(lst.items[1:], f"{what} '{name.text}'")
+        params = self._parameters(lst.items[1:], f"{what} '{name.text}'", declaration=True,
+                                  either_allowed=what == "predicate")
         return name, params
 
-    def _parameters(self, items: tuple[SExpr, ...], what: str) -> tuple[Parameter, ...]:
+    def _parameters(self, items: tuple[SExpr, ...], what: str, declaration: bool = False,
+                    either_allowed: bool = False) -> tuple[Parameter, ...]:
         params: list[Parameter] = []
-        for sym, tsym in self.typed_list(items, f"parameters of {what}", variables=True):
-            if any(p.name == sym.text for p in params):
+        for sym, tsym in self.typed_list(items, f"parameters of {what}", variables=True,
+                                         either_allowed=either_allowed):
+            if not declaration and any(p.name == sym.text for p in params):
                 raise self.invalid(sym, f"parameter '{sym.text}' appears twice in {what}")
             params.append(Parameter(sym.text, self.check_type(tsym), self.pos(sym)))
         return tuple(params)
@@ -335,13 +384,22 @@ class _DomainReader(_Reader):
             if len(lst.items) != 2:
                 raise self.parse_error(lst, f"'not' takes exactly one atom in the {what} of {where}")
             inner = self.expect_list(lst.items[1], "an atom after 'not'")
-            if inner.head() in UNSUPPORTED_FORMULAS or inner.head() in ("and", "not"):
-                raise self.unsupported(inner, f"negated formulas are not supported in the {what} of {where}; "
-                                              "only negated atoms")
+            self._refuse_formula(inner, where, what)
+            if inner.head() in ("and", "not"):
+                raise self.unsupported(inner, f"a negated formula ('not' around '{inner.head()}') is not "
+                                              f"supported ({what} of {where}); only an atom can be negated")
             return Literal(self.atom(inner, scope, where), positive=False)
-        if head in UNSUPPORTED_FORMULAS:
-            raise self.unsupported(lst, f"{UNSUPPORTED_FORMULAS[head]} are not supported ({what} of {where})")
+        self._refuse_formula(lst, where, what)
         return Literal(self.atom(lst, scope, where), positive=True)
+
+    def _refuse_formula(self, lst: SList, where: str, what: str) -> None:
+        """Refuse a formula outside the fragment, naming it, before it is read as an atom."""
+        head = lst.head()
+        if head in UNSUPPORTED_FORMULAS:
+            raise self.unsupported(lst, f"{UNSUPPORTED_FORMULAS[head]} is not supported ({what} of {where})")
+        if head in NUMERIC_COMPARISONS or (head == EQUALITY and any(isinstance(a, SList) for a in lst.items[1:])):
+            raise self.unsupported(lst, f"a numeric condition ('{head}') is not supported ({what} of {where}); "
+                                        "numeric functions may only give action costs")
 
     def atom(self, lst: SList, scope: dict[str, str], where: str) -> Atom:
         """Check an atom against the declared predicates, arity and the variables in scope."""
@@ -389,7 +447,7 @@ class _DomainReader(_Reader):
         if head == "increase":
             return self._cost(lst, scope, where)
         if head in ("decrease", "assign", "scale-up", "scale-down"):
-            raise self.unsupported(lst, f"numeric effect '{head}' is not supported in {where}; "
+            raise self.unsupported(lst, f"a numeric effect ('{head}') is not supported in {where}; "
                                         "only (increase (total-cost) ...)")
         lit = self._literal(lst, scope, where, "effect")
         if lit.atom.predicate == EQUALITY:
@@ -402,7 +460,8 @@ class _DomainReader(_Reader):
             raise self.parse_error(lst, f"'increase' takes a function and an amount in {where}")
         target = self.expect_list(lst.items[1], "'(total-cost)'")
         if target.head() != TOTAL_COST or len(target.items) != 1:
-            raise self.unsupported(target, f"only (total-cost) can be increased in {where}")
+            raise self.unsupported(target, f"a numeric fluent ('{target.head()}') is not supported in {where}; "
+                                           "only (total-cost) can be increased")
         if TOTAL_COST not in self.functions:
             raise self.invalid(target, f"{where} increases (total-cost) but ':functions' does not declare it")
         amount = lst.items[2]
@@ -520,7 +579,7 @@ class _ProblemReader(_Reader):
             raise self.invalid(pred, f"predicate '{pred.text}' takes {len(decl.parameters)} argument(s), "
                                      f"got {len(args)} in {where}")
         for a, p in zip(args, decl.parameters):
-            if not is_subtype(self.objects[a.text].type, p.type, self.types):
+            if not any(is_subtype(self.objects[a.text].type, t, self.types) for t in type_alternatives(p.type)):
                 raise self.invalid(a, f"object '{a.text}' of type '{self.objects[a.text].type}' cannot be "
                                       f"argument {p.name} of '{pred.text}', which takes '{p.type}'")
         return Atom(pred.text, tuple(a.text for a in args), self.pos(lst))
@@ -568,9 +627,17 @@ class _ProblemReader(_Reader):
         if head == "not":
             if len(lst.items) != 2:
                 raise self.parse_error(lst, "'not' takes exactly one atom in the goal")
-            return [Literal(self._ground_atom(self.expect_list(lst.items[1], "an atom"), ":goal"), False)]
+            inner = self.expect_list(lst.items[1], "an atom")
+            if inner.head() in UNSUPPORTED_FORMULAS:
+                raise self.unsupported(inner, f"{UNSUPPORTED_FORMULAS[inner.head()]} is not supported in the goal")
+            if inner.head() in ("and", "not"):
+                raise self.unsupported(inner, f"a negated formula ('not' around '{inner.head()}') is not "
+                                              "supported in the goal; only an atom can be negated")
+            return [Literal(self._ground_atom(inner, ":goal"), False)]
         if head in UNSUPPORTED_FORMULAS:
-            raise self.unsupported(lst, f"{UNSUPPORTED_FORMULAS[head]} are not supported in the goal")
+            raise self.unsupported(lst, f"{UNSUPPORTED_FORMULAS[head]} is not supported in the goal")
+        if head in NUMERIC_COMPARISONS or (head == EQUALITY and any(isinstance(a, SList) for a in lst.items[1:])):
+            raise self.unsupported(lst, f"a numeric condition ('{head}') is not supported in the goal")
         return [Literal(self._ground_atom(lst, ":goal"), True)]
 
     def _metric(self, sec: SList) -> str:
@@ -583,15 +650,21 @@ class _ProblemReader(_Reader):
         return "minimize (total-cost)"
 
 
-def is_subtype(sub: str, sup: str, parents: dict[str, str]) -> bool:
-    """True when type `sub` is `sup` or one of its descendants."""
-    t = sub
-    while True:
-        if t == sup:
-            return True
-        if t == OBJECT:
-            return False
-        t = parents.get(t, OBJECT)
+def is_subtype(sub: str, sup: str, parents: dict[str, tuple[str, ...]]) -> bool:
+    """True when type `sub` is `sup` or one of its descendants (through any of its parents)."""
+    return sup == OBJECT or sup in ancestors(sub, parents)
+
+
+def ancestors(t: str, parents: dict[str, tuple[str, ...]]) -> set[str]:
+    """`t` and every type above it, `object` included (a type may have several parents)."""
+    seen = {t, OBJECT}
+    stack = [t]
+    while stack:
+        for p in parents.get(stack.pop(), ()):
+            if p not in seen:
+                seen.add(p)
+                stack.append(p)
+    return seen
 
 
 def parse_domain(text: str, filename: str = "<domain>") -> Domain:

@@ -85,7 +85,9 @@ def parse_sexprs(text: str, filename: str) -> list[SExpr]:
             i, col = i + 1, col + 1
             continue
         start, scol = i, col
-        while i < n and text[i] not in " \t\r\n\f\v();":
+        i += 1
+        # A name ends at '?' as in Fast Downward's reader: `(aircraft?a)` is `(aircraft ?a)`.
+        while i < n and text[i] not in " \t\r\n\f\v();?":
             i += 1
         col += i - start
         word = text[start:i].lower()

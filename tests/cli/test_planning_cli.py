@@ -177,7 +177,7 @@ BROKEN = [
     ("wrong arity in goal", DOMAIN, PROBLEM.replace("(on a b)", "(on a)"),
      "problem.pddl:4:16: predicate 'on' takes 2 argument(s), got 1 in :goal"),
     ("conditional effect", DOMAIN.replace("(not (clear ?y))", "(when (clear ?x) (clear ?y))"), PROBLEM,
-     "domain.pddl:8:29: conditional effects ('when') are not supported"),
+     "domain.pddl:8:29: a conditional effect ('when') is not supported"),
 ]
 
 

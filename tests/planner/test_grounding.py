@@ -101,3 +101,33 @@ def test_ipc_groundings_are_consistent(instance) -> None:
     for a in task.actions:
         assert not (a.pre_pos | a.pre_neg | a.add | a.delete) & ~everything
         assert a.cost >= 0
+
+
+def test_a_parameter_whose_type_has_no_objects_gives_no_actions_not_a_traceback() -> None:
+    """organic-synthesis-split: schemas take parameters of element types (magnesium, ...) that no
+    positive precondition binds and that a problem may have no objects of; grounding once died
+    with a KeyError there. Such a schema has no instantiation; the others are unaffected."""
+    d = parse_domain("""(define (domain chem) (:requirements :typing)
+      (:types atom - object carbon magnesium - atom)
+      (:predicates (free ?a - atom) (used ?a - atom))
+      (:action grignard :parameters (?c - carbon ?mg - magnesium) :precondition (free ?c) :effect (used ?c))
+      (:action burn :parameters (?c - carbon ?x - atom) :precondition (free ?c) :effect (used ?x)))""", "c.pddl")
+    p = parse_problem("""(define (problem c1) (:domain chem) (:objects c - carbon)
+      (:init (free c)) (:goal (used c)))""", "c1.pddl", d)
+    assert [a.name for a in ground(d, p).actions] == ["burn c c"]
+
+
+def test_equalities_and_static_negations_prune_inside_the_join() -> None:
+    """The join applies (not (= ...)) and negative static preconditions as soon as their variables
+    are bound; the result is the same set of actions as pruning at the end."""
+    d = parse_domain("""(define (domain tri) (:requirements :typing :equality :negative-preconditions)
+      (:types h n)
+      (:predicates (bond ?h - h ?n - n) (broken ?h - h) (done ?n - n))
+      (:action three :parameters (?n - n ?a ?b ?c - h)
+        :precondition (and (bond ?a ?n) (bond ?b ?n) (bond ?c ?n) (not (= ?a ?b)) (not (= ?b ?c))
+                           (not (= ?a ?c)) (not (broken ?b)))
+        :effect (done ?n)))""", "tri.pddl")
+    p = parse_problem("""(define (problem t1) (:domain tri) (:objects h1 h2 h3 h4 - h n1 - n)
+      (:init (bond h1 n1) (bond h2 n1) (bond h3 n1) (broken h3)) (:goal (done n1)))""", "t1.pddl", d)
+    assert [a.name for a in ground(d, p).actions] == [
+        "three n1 h1 h2 h3", "three n1 h2 h1 h3", "three n1 h3 h1 h2", "three n1 h3 h2 h1"]

@@ -34,7 +34,7 @@ def test_a_small_domain_reads_as_written() -> None:
     d = parse_domain(DOMAIN, "d.pddl")
     assert d.name == "t"
     assert d.requirements == (":strips", ":typing")
-    assert d.type_parents() == {"block": "object"}
+    assert d.type_parents() == {"block": ("object",)}
     (move,) = d.actions
     assert [(p.name, p.type) for p in move.parameters] == [("?x", "block"), ("?y", "block")]
     assert [str(lit) for lit in move.precondition] == ["(clear ?x)", "(clear ?y)"]
@@ -85,7 +85,7 @@ def test_constants_type_inheritance_equality_and_negative_preconditions() -> Non
         :effect (and (at ?v ?to) (not (at ?v ?from))))
       (:action home :parameters (?t - truck) :precondition (not (at ?t depot)) :effect (at ?t depot)))"""
     d = parse_domain(text, "k.pddl")
-    assert d.type_parents() == {"vehicle": "object", "place": "object", "truck": "vehicle"}
+    assert d.type_parents() == {"vehicle": ("object",), "place": ("object",), "truck": ("vehicle",)}
     assert [c.name for c in d.constants] == ["depot"]
     drive = d.actions[0]
     assert [str(lit) for lit in drive.precondition] == ["(at ?v ?from)", "(not (= ?from ?to))", "(not (broken ?v))"]
@@ -117,7 +117,7 @@ DOMAIN_FAULTS = [
     ("unknown requirement", lambda t: t.replace(":typing)", ":typing :fancy)"),
      PDDLValidationError, 2, 34, "unknown requirement ':fancy'"),
     ("conditional effect", lambda t: t.replace("(not (clear ?y))", "(when (clear ?x) (clear ?y))"),
-     PDDLUnsupportedError, 8, 29, "conditional effects"),
+     PDDLUnsupportedError, 8, 29, "a conditional effect ('when') is not supported"),
     ("undefined constant", lambda t: t.replace("(on ?x ?y)", "(on ?x table)"),
      PDDLValidationError, 8, 25, "undefined constant 'table'"),
     ("action defined twice", lambda t: t[:-2] + "\n  (:action move :parameters () :effect (and)))\n",
@@ -187,3 +187,111 @@ def test_a_problem_missing_a_parenthesis_in_init_points_at_the_goal() -> None:
         parse_problem(text, "p.pddl", parse_domain(DOMAIN, "d.pddl"))
     assert (info.value.line, info.value.column) == (4, 3)
     assert str(info.value).startswith("p.pddl:4:3: missing ')'")
+
+
+# Where PDDL leaves room the reader decides as Fast Downward does (see planner/pddl/parser.py);
+# each case below is an IPC domain Fast Downward accepts that this reader once refused.
+
+def test_a_repeated_variable_in_a_predicate_declaration_is_harmless_as_in_logistics00() -> None:
+    d = parse_domain("""(define (domain l) (:predicates (in ?obj ?obj) (at ?x ?y))
+      (:action load :parameters (?o ?t) :precondition (at ?o ?t) :effect (in ?o ?t)))""", "l.pddl")
+    assert [p.name for p in d.predicate("in").parameters] == ["?obj", "?obj"]
+    with pytest.raises(PDDLValidationError, match="parameter '\\?o' appears twice in action 'load'") as err:
+        parse_domain("""(define (domain l) (:predicates (in ?a ?b))
+          (:action load :parameters (?o ?o) :effect (in ?o ?o)))""", "l.pddl")
+    assert (err.value.line, err.value.column) == (2, 41)  # an action's parameters still bind, so not there
+
+
+def test_a_name_ends_at_a_question_mark_as_in_zenotravel() -> None:
+    d = parse_domain("""(define (domain z) (:predicates (aircraft ?a) (flown ?a))
+      (:action fly :parameters (?a) :precondition (and (aircraft?a)) :effect (flown ?a)))""", "z.pddl")
+    assert str(d.actions[0].precondition[0]) == "(aircraft ?a)"
+    with pytest.raises(PDDLValidationError, match="undefined variable '\\?b'") as err:
+        parse_domain("""(define (domain z) (:predicates (aircraft ?a))
+          (:action fly :parameters (?a) :precondition (aircraft?b) :effect (aircraft ?a)))""", "z.pddl")
+    assert (err.value.line, err.value.column) == (2, 64)  # the column of '?b', inside the word
+
+
+STORAGE = """(define (domain s) (:requirements :typing)
+  (:types hoist surface place area - object
+          storearea transitarea - area
+          area crate - surface)
+  (:predicates (on ?c - crate ?s - surface) (clear ?s - storearea) (in ?x - (either storearea crate) ?p - place)
+               (seen ?a - area))
+  (:action look :parameters (?s - surface ?a - area) :precondition (on ?s ?a) :effect (seen ?a)))"""
+
+
+def test_a_type_under_two_parents_is_a_subtype_of_both_as_in_storage() -> None:
+    d = parse_domain(STORAGE, "s.pddl")
+    assert d.type_parents()["area"] == ("object", "surface")
+    p = parse_problem("""(define (problem q) (:domain s) (:objects a1 - storearea c1 - crate)
+      (:init (on c1 a1)) (:goal (seen a1)))""", "q.pddl", d)
+    assert str(p.init[0]) == "(on c1 a1)"  # a storearea is an area, hence a surface
+    from planner.grounding import ground
+    from planner.pddl import parse_domain as reparse
+    from planner.pddl.printer import print_domain
+
+    assert [a.name for a in ground(d, p).actions] == ["look c1 a1"]
+    assert reparse(print_domain(d), "printed.pddl") == d  # both parents survive the round trip
+
+
+def test_either_types_are_read_in_predicate_declarations_only_as_in_storage() -> None:
+    d = parse_domain(STORAGE, "s.pddl")
+    problem = """(define (problem q) (:domain s) (:objects a1 - storearea c1 - crate h - hoist d - place)
+      (:init (in {x} d)) (:goal (seen a1)))"""
+    assert str(parse_problem(problem.format(x="c1"), "q.pddl", d).init[0]) == "(in c1 d)"
+    assert str(parse_problem(problem.format(x="a1"), "q.pddl", d).init[0]) == "(in a1 d)"
+    with pytest.raises(PDDLValidationError, match="object 'h' of type 'hoist' cannot be argument \\?x of 'in'"):
+        parse_problem(problem.format(x="h"), "q.pddl", d)
+    with pytest.raises(PDDLUnsupportedError, match="an 'either' type is not supported in the parameters of "
+                                                   "action 'look'; only predicate declarations") as err:
+        parse_domain(STORAGE.replace("(?s - surface ?a", "(?s - (either crate area) ?a"), "s.pddl")
+    assert (err.value.line, err.value.column) == (7, 35)
+
+
+UNSUPPORTED = [
+    # (feature, edit of DOMAIN, line, column, the sentence's start)
+    ("forall", lambda t: t.replace("(clear ?x) (clear ?y)", "(clear ?x) (forall (?z) (clear ?z))"), 7, 35,
+     "universal quantification ('forall') is not supported (precondition of action 'move')"),
+    ("exists", lambda t: t.replace("(clear ?x) (clear ?y)", "(clear ?x) (exists (?z) (clear ?z))"), 7, 35,
+     "existential quantification ('exists') is not supported (precondition of action 'move')"),
+    ("negated exists", lambda t: t.replace("(clear ?x) (clear ?y)", "(clear ?x) (not (exists (?z) (clear ?z)))"),
+     7, 40, "existential quantification ('exists') is not supported (precondition of action 'move')"),
+    ("or", lambda t: t.replace("(clear ?x) (clear ?y)", "(or (clear ?x) (clear ?y))"), 7, 24,
+     "disjunction ('or') is not supported (precondition of action 'move')"),
+    ("imply", lambda t: t.replace("(clear ?x) (clear ?y)", "(imply (clear ?x) (clear ?y))"), 7, 24,
+     "implication ('imply') is not supported (precondition of action 'move')"),
+    ("negated and", lambda t: t.replace("(clear ?x) (clear ?y)", "(not (and (clear ?x) (clear ?y)))"), 7, 29,
+     "a negated formula ('not' around 'and') is not supported (precondition of action 'move')"),
+    ("when", lambda t: t.replace("(not (clear ?y))", "(when (clear ?x) (clear ?y))"), 8, 29,
+     "a conditional effect ('when') is not supported (effect of action 'move')"),
+    ("derived", lambda t: t[:-2] + "\n  (:derived (clear ?x) (on ?x ?x)))\n", 9, 3,
+     "a derived predicate (':derived') is not supported"),
+    ("numeric condition", lambda t: t.replace("(clear ?x) (clear ?y)", "(clear ?x) (>= (fuel) 1)"), 7, 35,
+     "a numeric condition ('>=') is not supported (precondition of action 'move')"),
+    ("numeric fluent", lambda t: t.replace("(not (clear ?y))", "(increase (fuel) 1)")
+     .replace("(:predicates", "(:functions (total-cost) (fuel)) (:predicates"), 8, 39,
+     "a numeric fluent ('fuel') is not supported in action 'move'"),
+    ("numeric effect", lambda t: t.replace("(not (clear ?y))", "(decrease (fuel) 1)"), 8, 29,
+     "a numeric effect ('decrease') is not supported in action 'move'"),
+]
+
+
+@pytest.mark.parametrize(("edit", "line", "column", "sentence"),
+                         [pytest.param(*f[1:], id=f[0]) for f in UNSUPPORTED])
+def test_an_unsupported_feature_is_named_at_its_position_in_a_sentence_that_agrees(edit, line, column,
+                                                                                     sentence) -> None:
+    with pytest.raises(PDDLUnsupportedError) as err:
+        parse_domain(edit(DOMAIN), "d.pddl")
+    e = err.value
+    assert (e.line, e.column) == (line, column), e.message
+    assert e.message.startswith(sentence), e.message
+    assert " are not supported" not in e.message  # every feature is named in the singular
+
+
+def test_an_unsupported_goal_formula_is_named_at_its_position() -> None:
+    domain = parse_domain(DOMAIN, "d.pddl")
+    with pytest.raises(PDDLUnsupportedError, match=r"universal quantification \('forall'\) is not supported "
+                                                   r"in the goal") as err:
+        parse_problem(PROBLEM.replace("(on a b)", "(forall (?x - block) (clear ?x))"), "p.pddl", domain)
+    assert (err.value.line, err.value.column) == (4, 15)
