@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from itertools import repeat
 from operator import itemgetter
 from typing import Any
 
@@ -75,8 +76,7 @@ def _getter(terms: tuple[str, ...], slot: dict[str, int]) -> Callable[[tuple[str
     if len(positions) > 1:
         return itemgetter(*positions)  # type: ignore[return-value]
     if positions:
-        i = positions[0]
-        return lambda values: (values[i],)
+        return itemgetter(slice(positions[0], positions[0] + 1))  # type: ignore[return-value]
     return lambda values: ()
 
 
@@ -351,21 +351,20 @@ class _Grounder:
 
 def _build(explored: _Explored, index: dict[Fact, int], atoms: tuple[str, ...],
            domain: Domain, problem: Problem) -> Task:
+    bits = {f: 1 << i for f, i in index.items()}
+
     def mask(facts: tuple[Fact, ...] | frozenset[Fact]) -> int:
-        m = 0
-        for f in facts:
-            i = index.get(f)
-            if i is not None:
-                m |= 1 << i
-        return m
+        """The bitset of `facts` (distinct, as `_Template.instantiate` makes them); facts
+        without a number (never reached, so never true) add nothing."""
+        return sum(map(bits.get, facts, repeat(0)))
 
     actions = tuple(
         GroundAction(inst.name, inst.schema, inst.args, mask(inst.pre_pos), mask(inst.pre_neg),
                      mask(inst.add), mask(inst.delete), inst.cost)
         for inst in explored.instances
     )
-    goal_pos = mask(tuple((l.atom.predicate, l.atom.args) for l in explored.goal if l.positive))
-    goal_neg = mask(tuple((l.atom.predicate, l.atom.args) for l in explored.goal if not l.positive))
+    goal_pos = mask(tuple({(l.atom.predicate, l.atom.args): None for l in explored.goal if l.positive}))
+    goal_neg = mask(tuple({(l.atom.predicate, l.atom.args): None for l in explored.goal if not l.positive}))
     fluents = 0
     for a in actions:
         fluents |= a.add | a.delete

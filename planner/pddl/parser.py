@@ -192,7 +192,7 @@ class _DomainReader(_Reader):
         self.constants: dict[str, Parameter] = {}
         self.predicates: dict[str, PredicateDef] = {}
         self.functions: dict[str, FunctionDef] = {}
-        actions: list[Action] = []
+        actions: dict[str, Action] = {}
         seen: set[str] = set()
         order = [":requirements", ":types", ":constants", ":predicates", ":functions"]
         for s in sections:
@@ -215,9 +215,9 @@ class _DomainReader(_Reader):
                 self._functions(sec)
             elif key == ":action":
                 action = self._action(sec)
-                if any(a.name == action.name for a in actions):
+                if action.name in actions:
                     raise self.invalid(sec.items[1], f"action '{action.name}' is defined twice")
-                actions.append(action)
+                actions[action.name] = action
             elif key in UNSUPPORTED_SECTIONS:
                 raise self.unsupported(sec, f"{UNSUPPORTED_SECTIONS[key]} is not supported ({SUPPORTED})")
             else:
@@ -229,7 +229,7 @@ class _DomainReader(_Reader):
             constants=tuple(self.constants.values()),
             predicates=tuple(self.predicates.values()),
             functions=tuple(self.functions.values()),
-            actions=tuple(actions),
+            actions=tuple(actions.values()),
             source=self.filename,
         )
 

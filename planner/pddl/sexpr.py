@@ -7,6 +7,7 @@ line and column for semantic faults (tarski, unified-planning) or reject valid I
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 from planner.errors import PDDLParseError
@@ -47,6 +48,12 @@ SECTION_KEYWORDS = frozenset({
 })
 
 
+# A token: a parenthesis, a comment (skipped), or a word. A word ends at white space, a
+# parenthesis, ';' or a '?' that does not start it, as in Fast Downward's reader: `(aircraft?a)`
+# is `(aircraft ?a)`. White space is exactly PDDL's (not every Unicode space).
+_TOKEN = re.compile(r"[()]|;[^\n]*|[^ \t\r\n\f\v();][^ \t\r\n\f\v();?]*")
+
+
 def parse_sexprs(text: str, filename: str) -> list[SExpr]:
     """Read every top-level expression of `text`; comments (`;` to end of line) are skipped.
 
@@ -57,45 +64,33 @@ def parse_sexprs(text: str, filename: str) -> list[SExpr]:
     misplaced: tuple[str, int, int, int, int] | None = None
     top: list[SExpr] = []
     current = top
-    line, col = 1, 1
-    i, n = 0, len(text)
-    while i < n:
-        ch = text[i]
-        if ch == "\n":
-            line, col, i = line + 1, 1, i + 1
-            continue
-        if ch in " \t\r\f\v":
-            i, col = i + 1, col + 1
-            continue
-        if ch == ";":
-            while i < n and text[i] != "\n":
-                i += 1
-            continue
-        if ch == "(":
+    line, line_start, last = 1, 0, 0
+    for match in _TOKEN.finditer(text):
+        start = match.start()
+        newlines = text.count("\n", last, start)
+        if newlines:
+            line += newlines
+            line_start = text.rfind("\n", last, start) + 1
+        last = start
+        col = start - line_start + 1
+        word = match.group()
+        if word == "(":
             stack.append((current, line, col))
             current = []
-            i, col = i + 1, col + 1
-            continue
-        if ch == ")":
+        elif word == ")":
             if not stack:
                 raise PDDLParseError("unexpected ')' with no matching '('", filename, line, col)
             parent, oline, ocol = stack.pop()
             parent.append(SList(tuple(current), oline, ocol, line, col))
             current = parent
-            i, col = i + 1, col + 1
-            continue
-        start, scol = i, col
-        i += 1
-        # A name ends at '?' as in Fast Downward's reader: `(aircraft?a)` is `(aircraft ?a)`.
-        while i < n and text[i] not in " \t\r\n\f\v();?":
-            i += 1
-        col += i - start
-        word = text[start:i].lower()
-        if (misplaced is None and not current and len(stack) >= 3 and word in SECTION_KEYWORDS):
-            _, pline, pcol = stack[-1]
-            _, oline, ocol = stack[-2]
-            misplaced = (word, pline, pcol, oline, ocol)
-        current.append(Symbol(word, line, scol))
+        elif word[0] != ";":
+            word = word.lower()
+            if misplaced is None and not current and len(stack) >= 3 and word in SECTION_KEYWORDS:
+                _, pline, pcol = stack[-1]
+                _, oline, ocol = stack[-2]
+                misplaced = (word, pline, pcol, oline, ocol)
+            current.append(Symbol(word, line, col))
+    line += text.count("\n", last)
     if stack and misplaced is not None:
         word, pline, pcol, oline, ocol = misplaced
         raise PDDLParseError(
