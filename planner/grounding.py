@@ -5,7 +5,9 @@ positive preconditions are reachable atoms, and its add effects become reachable
 from joining the positive preconditions against the reached atoms (so schemas with many
 parameters never enumerate the full cross product); parameters no positive precondition binds
 range over the objects of their type. Negative preconditions on static atoms that hold initially,
-and violated equalities, prune an instantiation.
+and violated equalities, prune an instantiation. The fixpoint is computed as Fast Downward's
+translator computes it, one reached fact at a time (see `_Grounder`); the result does not depend
+on that order, since atoms and actions are sorted by name.
 """
 
 from __future__ import annotations

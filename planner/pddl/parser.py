@@ -611,7 +611,7 @@ class _ProblemReader(_Reader):
         if head == "not":
             raise self.invalid(lst, "negative facts cannot appear in :init (closed world: omit the atom)")
         if head == "at" and self.domain.predicate("at") is None and len(lst.items) == 3:
-            raise self.unsupported(lst, "timed initial literals are not supported in :init")
+            raise self.unsupported(lst, "a timed initial literal ('at') is not supported in :init")
         init.append(self._ground_atom(lst, ":init"))
 
     def _goal(self, node: SExpr) -> list[Literal]:
