@@ -66,6 +66,7 @@ class Row:
     ours_seconds: float | None = None
     fd_seconds: float | None = None
     plan: str | None = None
+    fd_failure: str | None = None
 
     @property
     def ratio(self) -> float | None:
@@ -89,16 +90,16 @@ def ours_once(domain: Path, problem: Path) -> tuple[float, Task]:
     return time.perf_counter() - started, task
 
 
-def fd_once(domain: Path, problem: Path) -> float | None:
-    """The translator's own wall-clock seconds, or None when it failed or passed FD_TIMEOUT."""
+def fd_once(domain: Path, problem: Path) -> float | str:
+    """The translator's own wall-clock seconds, or "timeout" past FD_TIMEOUT, or "failed"."""
     with tempfile.TemporaryDirectory(prefix="explicable-bench-") as tmp:
         try:
             done = subprocess.run([sys.executable, str(driver_path()), "--translate", str(domain), str(problem)],
                                   cwd=tmp, capture_output=True, text=True, timeout=FD_TIMEOUT)
         except subprocess.TimeoutExpired:
-            return None
+            return "timeout"
     found = _DONE.findall(done.stdout)
-    return float(found[-1][1]) if done.returncode == 0 and found else None
+    return float(found[-1][1]) if done.returncode == 0 and found else "failed"
 
 
 def _plan_child(task: Task, conn: object) -> None:
@@ -143,9 +144,10 @@ def measure(folder: str, domain: Path, problem: Path, verdict: str, repeats: int
     for _ in range(repeats - 1):
         ours.append(ours_once(domain, problem)[0])
         fd.append(fd_once(domain, problem))
-    fd_ok = [s for s in fd if s is not None]
+    fd_ok = [s for s in fd if isinstance(s, float)]
     row = Row(folder, verdict, "grounded", "", len(task.atoms), len(task.actions), statistics.median(ours),
-              statistics.median(fd_ok) if len(fd_ok) == len(fd) else None)
+              statistics.median(fd_ok) if len(fd_ok) == len(fd) else None,
+              fd_failure=next((s for s in fd if isinstance(s, str)), None))
     if plan:
         row.plan = plan_outcome(task)
     return row
@@ -174,12 +176,11 @@ def main() -> None:
 def _line(r: Row) -> str:
     if r.outcome != "grounded":
         return f"{r.folder:34} {r.outcome:8} {r.detail}"
-    fd = f"{r.fd_seconds:8.3f}" if r.fd_seconds is not None else "  failed" if r.fd_verdict == "accepted" else \
-        " timeout"
+    fd = f"{r.fd_seconds:8.3f} s" if r.fd_seconds is not None else f"{r.fd_failure} ({FD_TIMEOUT:g} s limit)"
     ratio = f"{r.ratio:6.2f}x" if r.ratio is not None else "      -"
     plan = f"  plan: {r.plan}" if r.plan else ""
     return (f"{r.folder:34} grounded {r.atoms:6} atoms {r.actions:7} actions  ours {r.ours_seconds:8.3f} s"
-            f"  fd {fd} s  {ratio}{plan}")
+            f"  fd {fd}  {ratio}{plan}")
 
 
 def _summary(rows: list[Row]) -> None:
