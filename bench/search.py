@@ -1,23 +1,29 @@
-"""Reconciliation search speed: the compiled, incremental search against the naive one, and SymK.
+"""Reconciliation search speed: the compiled loop against the Python loop, the naive search, and SymK.
 
-    .venv/bin/python bench/search.py [--repeats 3] [--naive-nodes 2000] [--skip-symk]
+    .venv/bin/python bench/search.py [--repeats 3] [--naive-nodes 2000] [--skip-symk] [--only NAME]
 
 For each problem it prints, as medians over `--repeats` runs in this one process:
-- the search (planner.reconcile): nodes expanded per second, heuristic evaluations per second,
-  peak traced memory of one run (tracemalloc, in a separate run: tracing slows Python down);
-- the naive search: the same Algorithm 1 with the same order (h, then generation order) but the
-  textbook heuristic: per node the whole prefix is re-traced with planner.distances, compared with
-  its M_H prefix', and scikit-learn's `predict` is called once (candidates: `distances.features`
-  and one `predict`). It is run for the first `--naive-nodes` expansions (the full space would take
-  minutes), and the fast search is also timed on those same first nodes, so the ratio compares
-  equal work; both must find the same candidates there (checked);
+- the search (planner.reconcile, its loop compiled: planner.compiled_search): nodes expanded per
+  second, peak traced memory of one run (tracemalloc, in a separate run: tracing slows Python down);
+- the same search with its Python loop (`engine="python"`), interleaved with the compiled runs:
+  the ratio is the speed-up of the compiled loop, and both must find the same candidates (checked);
+- on the three featured problems only (it takes minutes), the naive search: the same Algorithm 1
+  with the same order (h, then generation order) but the textbook heuristic: per node the whole
+  prefix is re-traced with planner.distances, compared with its M_H prefix', and scikit-learn's
+  `predict` is called once (candidates: `distances.features` and one `predict`). It is run for the
+  first `--naive-nodes` expansions, and the fast search is also timed on those same first nodes,
+  so the ratio compares equal work; both must find the same candidates there (checked);
 - SymK's cost-bounded loopless enumeration (`symk_bd(simple=true, ...)`) listing the same plans,
   wall-clock time of the driver, and whether its plan count equals ours.
+A table at the end gives per problem the compiled rate, the ratio to the Python loop and to SymK,
+against the goals (250,000 nodes/s, 10x SymK).
 
-Problems: two of the car study's test problems (`car_problems`), and a synthetic grid (robot hops
-and a beacon M_H does not expect, an island M_H cannot reach) with more than 10^5 loopless
-prefixes within the bound. The model is a 100-tree random forest for all of them (the most
-expensive kind to call; the learning stage may pick a cheaper one, e.g. Ridge for the car).
+Problems: every test problem of the car and the delivery studies (against the M_H of the
+published questionnaire answers; the bound admits the cheapest expected plan M_R can run, and at
+least the optimal cost + 3, as the must-show test sets it), and a synthetic grid (robot hops and a
+beacon M_H does not expect, an island M_H cannot reach) with more than 10^5 loopless prefixes
+within the bound. The model is a 100-tree random forest for all of them (the most expensive kind
+to call; the learning stage may pick a cheaper one, e.g. Ridge, which runs the Python loop).
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ from planner.distances import Vocabulary, distances, features, trace  # noqa: E4
 from planner.grounding import ground_pair  # noqa: E402
 from planner.mapping import IDENTITY, ActionMapping  # noqa: E402
 from planner.pddl import parse_domain, parse_problem  # noqa: E402
-from planner.reconcile import Budget, ReconcileResult, SearchInput, expected_plans, reconcile  # noqa: E402
+from planner.reconcile import ReconcileBudget, ReconcileResult, SearchInput, expected_plans, reconcile  # noqa: E402
 from planner.task import Task  # noqa: E402
 
 
@@ -66,31 +72,31 @@ def synthetic_problems() -> list[BenchProblem]:
     return [BenchProblem("grid 4x3 + beacon, C=10", ROBOT, HUMAN, grid_problem(4, 3, beacon_goal=True), 10)]
 
 
-CAR_PROBLEMS = ("move-over-5", "park-left-3")
+#: The car problems with the largest search spaces: the naive search is compared on these.
+FEATURED = ("car move-over-5", "car park-left-3", "grid 4x3")
 
 
-def car_problems() -> list[BenchProblem]:
-    """Two car test problems with the largest search spaces, against the M_H of the published
-    questionnaire answers; the bound admits the cheapest expected plan M_R can run, and at least
-    the optimal cost + 3 (as the must-show test sets it)."""
+def study_problems(slug: str) -> list[BenchProblem]:
+    """Every test problem of a study, against the M_H of the published questionnaire answers
+    (car; the delivery study has no questionnaire: its own M_H); the bound admits the cheapest
+    expected plan M_R can run, and at least the optimal cost + 3 (as the must-show test sets it)."""
     from planner.pddl.printer import print_domain
     from planner.search import all_optimal_plans, optimal_plan
     from planner.study import load_study, reference_human
     from planner.validate import validate
 
-    study = load_study(ROOT / "studies" / "car")
+    study = load_study(ROOT / "studies" / slug)
     human, _ = reference_human(study)
     mapping = study.mapping.for_human(human)
     out = []
-    for name in CAR_PROBLEMS:
-        problem = study.problem(name)
+    for problem in (p for p in study.problems if p.split == "test"):
         robot_task, human_task = ground_pair(study.robot, human, problem.problem)
         optimal = optimal_plan(robot_task).cost or 0
         runnable = [validate(robot_task, e).cost for e in all_optimal_plans(human_task).plans
                     if validate(robot_task, e).valid]
         bound = max([optimal + 3] + ([min(runnable)] if runnable else []))
-        out.append(BenchProblem(f"car {name}, C={bound}", study.robot_text, print_domain(human), problem.text,
-                                bound, mapping))
+        out.append(BenchProblem(f"{slug} {problem.name}, C={bound}", study.robot_text, print_domain(human),
+                                problem.text, bound, mapping))
     return out
 
 
@@ -227,72 +233,117 @@ def _median(runs: list[ReconcileResult], f: Callable[[ReconcileResult], float]) 
     return statistics.median(f(r) for r in runs)
 
 
-def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> None:
+@dataclass
+class Row:
+    """One problem's figures for the summary table."""
+
+    name: str
+    nodes: int
+    compiled: float
+    python: float
+    symk: float | None
+
+
+def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> Row:
     robot, human = _tasks(p.robot_text, p.human_text, p.problem_text)
     est = forest()
     compiled = compile_model(est)
     plans, complete = expected_plans(human)
-    print(f"\n== {p.name}: {len(robot.actions)} M_R actions, |E(P_H)| = {len(plans)}")
+    print(f"\n== {p.name}: {len(robot.actions)} M_R actions, |E(P_H)| = {len(plans)}", flush=True)
 
     def fresh() -> SearchInput:  # a new input each run: no cache carried over between runs
         return SearchInput(robot, human, compiled, plans, p.mapping, complete)
 
-    full = [reconcile(fresh(), max_cost=p.max_cost, budget=Budget.unlimited()) for _ in range(repeats)]
+    unlimited = ReconcileBudget.unlimited()
+    full: list[ReconcileResult] = []
+    loop: list[ReconcileResult] = []
+    for _ in range(repeats):  # interleaved, so that both see the same load
+        full.append(reconcile(fresh(), max_cost=p.max_cost, budget=unlimited))
+        loop.append(reconcile(fresh(), max_cost=p.max_cost, budget=unlimited, engine="python"))
     r = full[0]
+    assert _same(r, loop[0]), "the compiled and the Python loop differ"
     tracemalloc.start()
-    reconcile(fresh(), max_cost=p.max_cost, budget=Budget.unlimited())
+    reconcile(fresh(), max_cost=p.max_cost, budget=unlimited)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     nps = _median(full, lambda x: x.nodes / x.seconds)
-    eps = _median(full, lambda x: x.evaluations / x.seconds)
+    loop_nps = _median(loop, lambda x: x.nodes / x.seconds)
     print(f"search (full space): {r.status}, {r.nodes} nodes, {len(r.candidates)} plans, "
           f"{r.model_rows} model rows; median {_median(full, lambda x: x.seconds):.3f}s")
-    print(f"  nodes/s {nps:,.0f}   heuristic evaluations/s {eps:,.0f}   peak memory {peak / 2**20:.1f} MiB")
+    print(f"  compiled loop {nps:,.0f} nodes/s, Python loop {loop_nps:,.0f} nodes/s ({nps / loop_nps:.1f}x; "
+          f"same candidates); peak memory {peak / 2**20:.1f} MiB")
 
     ridge = compile_model(ridge_model())
     light = [reconcile(SearchInput(robot, human, ridge, plans, p.mapping, complete), max_cost=p.max_cost,
-                       budget=Budget.unlimited()) for _ in range(repeats)]
-    print(f"  with a Ridge model instead (what `train` keeps for the car on simulated labels): "
+                       budget=unlimited) for _ in range(repeats)]
+    print(f"  with a Ridge model instead (the Python loop: its scores are not reproduced in the kernel): "
           f"{_median(light, lambda x: x.nodes / x.seconds):,.0f} nodes/s")
 
-    n = min(naive_nodes, r.nodes)
-    cut = [reconcile(fresh(), max_cost=p.max_cost, budget=Budget(n, None, None)) for _ in range(repeats)]
-    naive = [naive_search(robot, human, est, plans, p.mapping, p.max_cost, n) for _ in range(repeats)]
-    tracemalloc.start()
-    naive_search(robot, human, est, plans, p.mapping, p.max_cost, min(n, 300))
-    _, naive_peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    assert sorted(c.plan for c in cut[0].candidates) == sorted(naive[0][0]), "naive and fast searches differ"
-    naive_nps = statistics.median(x[1] / x[3] for x in naive)
-    naive_eps = statistics.median(x[2] / x[3] for x in naive)
-    cut_nps = _median(cut, lambda x: x.nodes / x.seconds)
-    cut_eps = _median(cut, lambda x: x.evaluations / x.seconds)
-    print(f"first {n} nodes: search {cut_nps:,.0f} nodes/s, {cut_eps:,.0f} evals/s | naive {naive_nps:,.0f} "
-          f"nodes/s, {naive_eps:,.0f} evals/s (peak {naive_peak / 2**20:.1f} MiB over 300 nodes)")
-    print(f"  ratio search/naive: {cut_nps / naive_nps:,.1f}x nodes/s and {cut_eps / naive_eps:,.1f}x evals/s "
-          f"on the same nodes; {nps / naive_nps:,.1f}x full-space rate vs naive rate "
-          f"(goal: >= 50x and >= 100,000 nodes/s)")
+    if naive_nodes and any(p.name.startswith(f) for f in FEATURED):
+        n = min(naive_nodes, r.nodes)
+        cut_budget = ReconcileBudget(max_nodes=n, time_limit=None, max_solutions=None)
+        cut = [reconcile(fresh(), max_cost=p.max_cost, budget=cut_budget) for _ in range(repeats)]
+        naive = [naive_search(robot, human, est, plans, p.mapping, p.max_cost, n) for _ in range(repeats)]
+        tracemalloc.start()
+        naive_search(robot, human, est, plans, p.mapping, p.max_cost, min(n, 300))
+        _, naive_peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        assert sorted(c.plan for c in cut[0].candidates) == sorted(naive[0][0]), "naive and fast searches differ"
+        naive_nps = statistics.median(x[1] / x[3] for x in naive)
+        cut_nps = _median(cut, lambda x: x.nodes / x.seconds)
+        print(f"first {n} nodes: search {cut_nps:,.0f} nodes/s | naive {naive_nps:,.0f} nodes/s "
+              f"(peak {naive_peak / 2**20:.1f} MiB over 300 nodes)")
+        print(f"  ratio search/naive: {cut_nps / naive_nps:,.1f}x on the same nodes; {nps / naive_nps:,.1f}x "
+              f"full-space rate vs naive rate")
 
+    symk = None
     if not skip_symk:
         s = symk_seconds(p)
         if s is None:
             print("symk: not available")
         else:
-            seconds, count = s
+            symk, count = s
             ours = _median(full, lambda x: x.seconds)
-            print(f"symk loopless cost-bounded enumeration: {seconds:.2f}s for {count} plans "
+            print(f"symk loopless cost-bounded enumeration: {symk:.2f}s for {count} plans "
                   f"({'same count' if count == len(r.candidates) else f'ours {len(r.candidates)}'}); "
-                  f"search {ours:.2f}s ({seconds / ours:.1f}x faster than symk)")
+                  f"search {ours:.3f}s ({symk / ours:.1f}x faster than symk)")
+            symk = symk / ours
+    return Row(p.name, r.nodes, nps, loop_nps, symk)
+
+
+def _same(a: ReconcileResult, b: ReconcileResult) -> bool:
+    def key(r: ReconcileResult) -> list:
+        return [(c.plan, c.cost, c.score, c.distances, c.expected_index, c.nodes) for c in r.candidates]
+    return (a.status, a.nodes, a.generated, key(a)) == (b.status, b.nodes, b.generated, key(b))
+
+
+def summary(rows: list[Row]) -> None:
+    print("\n== summary (medians; goals: >= 250,000 nodes/s and >= 10x SymK on each problem)")
+    print(f"{'problem':<34} {'nodes':>8} {'compiled n/s':>13} {'Python n/s':>11} {'x Python':>8} "
+          f"{'x SymK':>7}  goals")
+    for r in rows:
+        symk = "-" if r.symk is None else f"{r.symk:.1f}"
+        met = r.compiled >= 250_000 and (r.symk is None or r.symk >= 10)
+        print(f"{r.name:<34} {r.nodes:>8} {r.compiled:>13,.0f} {r.python:>11,.0f} {r.compiled / r.python:>8.1f} "
+              f"{symk:>7}  {'met' if met else 'NOT met'}")
+    print(f"median over problems: compiled {statistics.median(r.compiled for r in rows):,.0f} nodes/s, "
+          f"{statistics.median(r.compiled / r.python for r in rows):.1f}x the Python loop"
+          + ("" if any(r.symk is None for r in rows) else
+             f", {statistics.median(r.symk for r in rows):.1f}x SymK"))  # type: ignore[misc]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--naive-nodes", type=int, default=2000)
+    ap.add_argument("--naive-nodes", type=int, default=2000, help="0: skip the naive search")
     ap.add_argument("--skip-symk", action="store_true")
+    ap.add_argument("--only", default="", help="only problems whose name contains this")
     args = ap.parse_args()
-    for p in car_problems() + synthetic_problems():
-        bench(p, args.repeats, args.naive_nodes, args.skip_symk)
+    rows = []
+    for p in study_problems("car") + study_problems("delivery") + synthetic_problems():
+        if args.only in p.name:
+            rows.append(bench(p, args.repeats, args.naive_nodes, args.skip_symk))
+    summary(rows)
 
 
 if __name__ == "__main__":

@@ -51,8 +51,8 @@ from planner.task import GroundAction, Task, iter_bits
 from planner.validate import validate
 
 __all__ = [
-    "COMPOSITE_TIE_TOLERANCE", "DEFAULT_VOCABULARY", "GOAL", "INIT", "Distances", "Features",
-    "LinkMode", "NoExpectedPlanError", "PlanTrace", "Vocabulary", "action_distance",
+    "COMPOSITE_TIE_TOLERANCE", "DEFAULT_VOCABULARY", "GOAL", "INIT", "LINK_ATOM_SHIFT",
+    "LINK_PRODUCER_SHIFT", "Distances", "Features", "LinkMode", "NoExpectedPlanError", "PlanTrace", "Vocabulary", "action_distance",
     "causal_link_distance", "causal_links", "distances", "features", "jaccard_distance",
     "link_key", "sequence_distance", "state_distance", "state_sequence_distance", "trace",
     "unpack_link",
@@ -63,6 +63,11 @@ COMPOSITE_TIE_TOLERANCE = 1e-12
 
 _FIELD_BITS = 32
 _FIELD_MASK = (1 << _FIELD_BITS) - 1
+#: Where `link_key` puts each field: the producer id above `LINK_PRODUCER_SHIFT`, the atom index
+#: above `LINK_ATOM_SHIFT`, the consumer id in the low 32 bits. Hot loops that build keys inline
+#: (the reconciliation search) read the layout from here.
+LINK_PRODUCER_SHIFT = 2 * _FIELD_BITS
+LINK_ATOM_SHIFT = _FIELD_BITS
 
 
 class NoExpectedPlanError(PlannerError):
@@ -119,12 +124,12 @@ GOAL = 1
 
 def link_key(producer: int, atom: int, consumer: int) -> int:
     """One causal link `(producer, atom, consumer)` packed into one int (32 bits a field)."""
-    return (producer << (2 * _FIELD_BITS)) | (atom << _FIELD_BITS) | consumer
+    return (producer << LINK_PRODUCER_SHIFT) | (atom << LINK_ATOM_SHIFT) | consumer
 
 
 def unpack_link(key: int) -> tuple[int, int, int]:
     """The inverse of `link_key`."""
-    return key >> (2 * _FIELD_BITS), (key >> _FIELD_BITS) & _FIELD_MASK, key & _FIELD_MASK
+    return key >> LINK_PRODUCER_SHIFT, (key >> LINK_ATOM_SHIFT) & _FIELD_MASK, key & _FIELD_MASK
 
 
 def jaccard_distance(a: AbstractSet[int], b: AbstractSet[int]) -> float:

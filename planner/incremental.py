@@ -15,7 +15,7 @@ order), so every value here is bit-for-bit the value `planner.distances` gives; 
 
 `HumanPaths` is the lazy Dijkstra over M_H from I that gives, per state v, the cost-optimal M_H
 path prefix' to v that the heuristic compares a prefix with, summarised once per state.
-`ExpectedSet` and `closest` score a complete plan against E(P_H) in a numba kernel that runs
+`ExpectedSet` and `closest_to` score a complete plan against E(P_H) in a numba kernel that runs
 the same integer and float operations, in the same order, as `planner.distances.best_expected`.
 """
 
@@ -70,6 +70,8 @@ class FeatureSpace:
         self.robot_ids = tuple(self.vocabulary.id(mapping.canonical_robot(a.name)) for a in robot.actions)
         self.human_ids = tuple(self.vocabulary.id(mapping.canonical_human(a.name)) for a in human.actions)
         self.link_bits: dict[int, int] = {}
+        #: the interned `link_key`s in id order (bit position = index), for the compiled search
+        self.link_keys: list[int] = []
         self.state_ids: dict[int, int] = {}
         self.masked: list[int] = []
         self.pair_cache: dict[int, float] = {}
@@ -83,6 +85,7 @@ class FeatureSpace:
         if bit is None:
             bit = 1 << len(self.link_bits)
             self.link_bits[key] = bit
+            self.link_keys.append(key)
         return bit
 
     def state_id(self, state: int) -> int:
@@ -151,30 +154,6 @@ class FeatureSpace:
             links |= self.goal_links(task.goal_pos, producers)
         return PathSummary(actions, links, tuple(states), producers)
 
-    def sequence_distance(self, a: Sequence[int], b: Sequence[int]) -> float:
-        """dS of two masked-state id sequences, as `planner.distances.sequence_distance`."""
-        n, short = (len(a), len(b)) if len(a) >= len(b) else (len(b), len(a))
-        if n == 0:
-            return 0.0
-        total = float(n - short)
-        pair = self.pair_distance
-        for i in range(short):
-            total += pair(a[i], b[i])
-        return total / n
-
-    def distances(self, p: PathSummary, q: PathSummary) -> tuple[float, float, float]:
-        """(dA, dC, dS) of two summaries of this space."""
-        return (jaccard_bits(p.actions, q.actions), jaccard_bits(p.links, q.links),
-                self.sequence_distance(p.states, q.states))
-
-
-def jaccard_bits(a: int, b: int) -> float:
-    """`planner.distances.jaccard_distance` on bitsets: same integers, same float expression."""
-    if not a and not b:
-        return 0.0
-    inter = (a & b).bit_count()
-    return 1.0 - inter / (a.bit_count() + b.bit_count() - inter)
-
 
 def to_words(bits: int, width: int) -> np.ndarray:
     """An int bitset as `width` little-endian uint64 words (bits past the width are dropped)."""
@@ -182,7 +161,7 @@ def to_words(bits: int, width: int) -> np.ndarray:
 
 
 class ExpectedSet:
-    """E(P_H) laid out once for scoring many candidates (`closest`).
+    """E(P_H) laid out once for scoring many candidates (`closest_to`).
 
     Expected plans often share their action set (the same moves in another order) or their links,
     so dA is computed per distinct action set and dC per distinct link set. States are an (E, L)
@@ -221,21 +200,15 @@ class ExpectedSet:
         return len(self.plans)
 
 
-def closest(space: FeatureSpace, candidate: PathSummary,
-            expected: ExpectedSet) -> tuple[tuple[float, float, float], int]:
-    """The distances to the distance-minimizing expected plan and its index, with
-    `planner.distances.best_expected`'s tie rule (first of the composites within 1e-12).
-
-    Evaluated by `_closest_kernel` (compiled): the same integers and the same float operations
-    in the same order as `planner.distances`, so the result is bit-for-bit the same.
-    """
-    return closest_to(space, expected)(candidate.actions, candidate.links, candidate.states)
-
-
 def closest_to(space: FeatureSpace, expected: ExpectedSet
                ) -> Callable[[int, int, Sequence[int]], tuple[tuple[float, float, float], int]]:
-    """`closest` as a function of (action bits, link bits, masked-state ids) with the expected
-    set's arrays bound once: the search scores thousands of candidates against one set."""
+    """The distances to the distance-minimizing expected plan and its index, as a function of a
+    candidate's (action bits, link bits, masked-state ids), with `planner.distances.best_expected`'s
+    tie rule (first of the composites within 1e-12).
+
+    Evaluated by `_closest_kernel` (compiled): the same integers and the same float operations
+    in the same order as `planner.distances`, so the result is bit-for-bit the same. The expected
+    set's arrays are bound once: the search scores thousands of candidates against one set."""
     e = expected
     action_mask, action_width, link_mask, link_width = e.action_mask, e.action_width, e.link_mask, e.link_width
     tail = (e.action_words, e.action_counts, e.action_of, e.link_words, e.link_counts, e.link_of,
@@ -267,7 +240,7 @@ def _popcount(x: np.uint64) -> int:
 
 @njit(cache=True)
 def _jaccard_rows(a: np.ndarray, a_count: int, rows: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """`jaccard_bits` of one bitset against each row: 1 - inter / (|a| + |b| - inter), 0 if both empty."""
+    """`planner.distances.jaccard_distance` of one bitset against each row: 1 - inter / (|a| + |b| - inter), 0 if both empty."""
     out = np.empty(rows.shape[0])
     for r in range(rows.shape[0]):
         inter = 0

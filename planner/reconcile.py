@@ -2,7 +2,8 @@
 
 A node is a loopless M_R plan prefix (it never revisits one of its own states), linked to its
 parent: prefixes share structure, a node holds its last step, its cost, and two int bitsets (the
-prefix's action set and causal-link set), never a copy of the prefix. A successor v of node n is generated when g(n) + cost(n, v) <= max_cost. The open list
+prefix's action set and causal-link set), never a copy of the prefix. A successor v of node n is
+generated when g(n) + cost(n, v) <= max_cost. The open list
 pops the node with the HIGHEST h; ties go to the node generated first.
 
     h(v) = Exp(dA, dC, dS) of the prefix against prefix', a cost-optimal M_H path from I to the
@@ -21,7 +22,7 @@ never fire and are left out. With no budget, every loopless plan of cost <= max_
 Anytime: `on_improvement` is called with each candidate whose score strictly beats every earlier
 one, as soon as it is found. Budgets (expanded nodes, seconds, solutions) stop the search cleanly
 with what it found; they have finite defaults, so nothing runs unbounded unless a caller asks
-for it explicitly (`Budget.unlimited()`).
+for it explicitly (`ReconcileBudget.unlimited()`).
 
 Speed: the learned model is compiled (`planner.compiled_model`, numba kernels) and scores are
 cached per feature cell (trees) or per feature vector (Ridge), the misses of one expansion
@@ -47,8 +48,17 @@ from typing import Literal
 
 import numpy as np
 
+from planner import compiled_search
 from planner.compiled_model import CompiledModel
-from planner.distances import GOAL, INIT, Distances, NoExpectedPlanError, link_key
+from planner.distances import (
+    GOAL,
+    INIT,
+    LINK_ATOM_SHIFT,
+    LINK_PRODUCER_SHIFT,
+    Distances,
+    NoExpectedPlanError,
+    link_key,
+)
 from planner.errors import PlannerError
 from planner.incremental import (
     ExpectedSet,
@@ -63,14 +73,17 @@ from planner.search.successors import SuccessorGenerator
 from planner.task import Task
 
 Status = Literal["complete", "node_limit", "time_limit", "solution_limit"]
+Engine = Literal["auto", "python"]
 
 #: Features of a prefix whose last state M_H cannot reach (see the module docstring).
 UNREACHABLE_FEATURES = (1.0, 1.0, 1.0)
 
 
-@dataclass(frozen=True, slots=True)
-class Budget:
-    """Limits on one search. None means no limit, which only `unlimited()` gives by default."""
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ReconcileBudget:
+    """Limits on one reconciliation search (keyword-only: three numbers are easy to swap).
+
+    None means no limit, which only `unlimited()` gives by default."""
 
     max_nodes: int | None = 1_000_000
     time_limit: float | None = 60.0
@@ -83,9 +96,9 @@ class Budget:
                 raise PlannerError(f"budget {name} must be non-negative, got {value}")
 
     @staticmethod
-    def unlimited() -> Budget:
+    def unlimited() -> ReconcileBudget:
         """Exhaustive search: for small problems and exactness tests, never for the web app."""
-        return Budget(None, None, None)
+        return ReconcileBudget(max_nodes=None, time_limit=None, max_solutions=None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,7 +129,6 @@ class ReconcileResult:
     improvements: tuple[Candidate, ...]
     nodes: int
     generated: int
-    evaluations: int
     model_rows: int
     seconds: float
     max_cost: int
@@ -257,88 +269,106 @@ def _fewer_collections() -> Iterator[None]:
                 gc.set_threshold(*_GC_SAVED)
 
 
-# A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id,
-# (consumer id, add mask) of its last step). See `_search` for why a plain tuple.
+# A node is a plain tuple (building and indexing tuples is most of what a node costs in
+# Python; a class or NamedTuple would cost more per node). Its fields, in order:
+#   PARENT       the parent node; None at the root
+#   ACTION       index of its last step in `robot.actions` (-1 at the root)
+#   STATE        the robot state it reaches (raw, statics included)
+#   G            the prefix's cost
+#   DEPTH        the prefix's length
+#   ACTION_BITS  the prefix's action set (bits by canonical id, `FeatureSpace.robot_ids`)
+#   LINK_BITS    the prefix's causal-link set (bits by `FeatureSpace.link_bit`; no goal links)
+#   MID          the id of its fluent-masked state (`FeatureSpace.state_id`)
+#   STEP         (canonical id, add mask) of its last step: what later steps' links need
 _Node = tuple
+PARENT, ACTION, STATE, G, DEPTH, ACTION_BITS, LINK_BITS, MID, STEP = range(9)
+
+# A successor entry, cached per robot state (`_Tables.successors`), is a tuple too:
+#   (action index, child state, cost, action bit, canonical id, fluent positive preconditions,
+#    static links, child masked-state id, M_H summary of the child state or None, child STEP)
+
+Observer = Callable[[tuple[str, ...], tuple[float, float, float], float], None]
 
 
-def reconcile(problem: SearchInput, *, max_cost: int, budget: Budget = Budget(),
+def reconcile(problem: SearchInput, *, max_cost: int, budget: ReconcileBudget = ReconcileBudget(),
               on_improvement: Callable[[Candidate], None] | None = None,
-              observe: Callable[[tuple[str, ...], tuple[float, float, float], float], None] | None = None,
-              ) -> ReconcileResult:
+              observe: Observer | None = None, engine: Engine = "auto") -> ReconcileResult:
     """Run reconciliation search; see the module docstring. `observe(prefix, features, h)` sees
-    every generated node (slow: for tests and debugging only)."""
+    every generated node (slow: for tests and debugging only).
+
+    `engine`: "auto" runs the compiled loop (`planner.compiled_search`) for tree models when
+    nothing observes the nodes, else the Python loop; "python" always runs the Python loop (for
+    benchmarks and for tests that compare the two). Both give the same result."""
     if max_cost < 0:
         raise PlannerError(f"max_cost must be non-negative, got {max_cost}")
+    if engine not in ("auto", "python"):
+        raise PlannerError(f"unknown search engine {engine!r} (auto, python)")
     with _fewer_collections():
-        return _search(problem, max_cost, budget, on_improvement, observe)
+        return _search(problem, max_cost, budget, on_improvement, observe, engine == "auto")
 
 
-def _search(problem: SearchInput, max_cost: int, budget: Budget,
-            on_improvement: Callable[[Candidate], None] | None,
-            observe: Callable[[tuple[str, ...], tuple[float, float, float], float], None] | None,
-            ) -> ReconcileResult:
-    """The search loop. It is written flat, with nodes as tuples and every table bound to a local
-    name: it runs once per node, and attribute lookups and calls are most of what Python costs."""
+class _Tables:
+    """What one search looks up per node, built once: the scorer and its cell bounds, M_H's
+    paths, E(P_H) laid out for scoring, and per robot state its successors and goal test."""
+
+    def __init__(self, problem: SearchInput, deadline: float | None) -> None:
+        robot, human, space = problem.robot, problem.human, problem.space
+        self.robot, self.space = robot, space
+        self.scorer = _Scorer(problem.model)
+        self.humans = HumanPaths(space, human, deadline)
+        self.expected = ExpectedSet([
+            space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan], goal=True)
+            for plan in problem.expected_plans])
+        self.closest_plan = closest_to(space, self.expected)
+        self.unreachable_key = self.scorer.key(UNREACHABLE_FEATURES)
+        self.root_mid = space.state_id(robot.init)
+        self._gen = SuccessorGenerator(robot)
+        self._static_atoms = ~(robot.fluent_mask | human.fluent_mask)
+        cids = space.robot_ids
+        self._static_links = [space.step_links(a.pre_pos & self._static_atoms, cids[i], {})
+                              for i, a in enumerate(robot.actions)]
+        self._step_info = [(cids[i], a.add) for i, a in enumerate(robot.actions)]
+        #: per robot state, by masked-state id (statics never change, so the id identifies it)
+        self.successors: dict[int, list[tuple]] = {}
+        self.goal_of: dict[int, bool] = {}
+
+    def expand_state(self, state: int, mid: int) -> list[tuple]:
+        """The successor entries of `state` (see the table above), cached with its goal test."""
+        actions, cids, space, fluent = self.robot.actions, self.space.robot_ids, self.space, ~self._static_atoms
+        out = []
+        for a in self._gen.applicable(state):
+            act = actions[a]
+            child = act.apply(state)
+            out.append((a, child, act.cost, 1 << cids[a], cids[a], act.pre_pos & fluent, self._static_links[a],
+                        space.state_id(child), self.humans.get(child), self._step_info[a]))
+        self.successors[mid] = out
+        self.goal_of[mid] = self.robot.is_goal(state)
+        return out
+
+
+def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
+            on_improvement: Callable[[Candidate], None] | None, observe: Observer | None,
+            compiled: bool) -> ReconcileResult:
+    """The search loop: pop the best node, score it if it is a plan, push its children.
+
+    The open list holds ints `heap_rank(h) | counter`; `store[counter]` is the node, emptied when
+    popped so that an expanded leaf can be freed."""
     start = time.perf_counter()
     deadline = None if budget.time_limit is None else start + budget.time_limit
-    robot, human, space = problem.robot, problem.human, problem.space
-    scorer = _Scorer(problem.model)
-    humans = HumanPaths(space, human, deadline)
-    expected = ExpectedSet([space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan],
-                                           goal=True) for plan in problem.expected_plans])
-
-    closest_plan = closest_to(space, expected)
-    actions = robot.actions
-    cids = space.robot_ids
-    gen = SuccessorGenerator(robot)
-    link_bits = space.link_bits
-    link_bit = space.link_bit
-    pair_cache = space.pair_cache
-    pair_distance = space.pair_distance
-    score_cache = scorer.cache
-    rank_cache = scorer.ranks
-    cells = scorer.bounds is not None
-    b0, b1, b2 = scorer.bounds if cells else ((), (), ())
-    unreachable_key = scorer.key(UNREACHABLE_FEATURES)
-    # Per robot state (by masked-state id: statics never change, so it identifies the state):
-    # [(action, child state, cost, action bit, consumer id, fluent pre, static links,
-    #   child masked-state id, M_H summary of the child state or None, (consumer id, add mask))]
-    successors: dict[int, list[tuple]] = {}
-    goal_of: dict[int, bool] = {}
-    static_atoms = ~(robot.fluent_mask | human.fluent_mask)
-    static_links = [space.step_links(a.pre_pos & static_atoms, cids[i], {}) for i, a in enumerate(actions)]
-    step_info = [(cids[i], a.add) for i, a in enumerate(actions)]
-
+    robot = problem.robot
+    tables = _Tables(problem, deadline)
+    if compiled and observe is None and compiled_search.supports(problem.model):
+        return _search_compiled(problem, tables, max_cost, budget, on_improvement, start, deadline)
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
     best_score = -math.inf
-    nodes = generated = 0
+    nodes = 0
     status: Status = "complete"
     max_nodes, max_solutions = budget.max_nodes, budget.max_solutions
-
-    root_mid = space.state_id(robot.init)
-    # A node: (parent, action index, state, g, depth, action bits, link bits, masked-state id, step info)
-    root: _Node = (None, -1, robot.init, 0, 0, 0, 0, root_mid, None)
-    # The open list holds ints `heap_rank(h) | counter`; `store[counter]` is the node (emptied
-    # when popped, so an expanded leaf can be freed).
+    root: _Node = (None, -1, robot.init, 0, 0, 0, 0, tables.root_mid, None)
     open_list: list[int] = [heap_rank(math.inf)]
     store: list[_Node | None] = [root]
-    push_node = store.append
     counter_mask = (1 << COUNTER_BITS) - 1
-    counter = 1
-
-    def successors_of(state: int, mid: int) -> list[tuple]:
-        out = []
-        for a in gen.applicable(state):
-            act = actions[a]
-            child = act.apply(state)
-            out.append((a, child, act.cost, 1 << cids[a], cids[a], act.pre_pos & ~static_atoms,
-                        static_links[a], space.state_id(child), humans.get(child), step_info[a]))
-        successors[mid] = out
-        goal_of[mid] = robot.is_goal(state)
-        return out
-
     if max_solutions == 0:
         status, open_list = "solution_limit", []
     try:
@@ -353,27 +383,13 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
             node = store[c]
             store[c] = None
             nodes += 1
-            _, _, state, g, depth, abits, lbits, mid, _ = node
-
-            # One walk up the prefix: its masked states s_1..s_k in order (also the loop check:
-            # masked-state ids identify states) and its steps latest-first (the producers of the
-            # children's preconditions).
-            mids = [0] * depth
-            steps = []
-            n = node
-            i = depth
-            while i:
-                i -= 1
-                mids[i] = n[7]
-                steps.append(n[8])
-                n = n[0]
-
-            succ = successors.get(mid)
+            mids, steps = _prefix_of(node)
+            mid = node[MID]
+            succ = tables.successors.get(mid)
             if succ is None:
-                succ = successors_of(state, mid)
-            if goal_of[mid]:
-                cand = _candidate(problem, scorer, space, closest_plan, node, steps, lbits, abits, mids,
-                                  nodes, time.perf_counter() - start)
+                succ = tables.expand_state(node[STATE], mid)
+            if tables.goal_of[mid]:
+                cand = _candidate(problem, tables, node, steps, mids, nodes, time.perf_counter() - start)
                 candidates.append(cand)
                 if cand.score > best_score:
                     best_score = cand.score
@@ -383,102 +399,181 @@ def _search(problem: SearchInput, max_cost: int, budget: Budget,
                 if max_solutions is not None and len(candidates) >= max_solutions:
                     status = "solution_limit"
                     break
-
-            pending = []
-            misses_k: list[tuple] = []
-            misses_x: list[tuple[float, float, float]] = []
-            length = depth + 1
-            for a, child, cost, abit, cid, pre, slinks, cmid, hs, info in succ:
-                cg = g + cost
-                if cg > max_cost or cmid == root_mid or cmid in mids:
-                    continue
-                ab = abits | abit
-                lb = lbits | slinks
-                rem = pre
-                if rem:
-                    for pcid, add in steps:
-                        hit = rem & add
-                        if hit:
-                            rem ^= hit
-                            while hit:
-                                low = hit & -hit
-                                hit ^= low
-                                key = (pcid << 64) | ((low.bit_length() - 1) << 32) | cid
-                                bit = link_bits.get(key)
-                                lb |= bit if bit is not None else link_bit(key)
-                            if not rem:
-                                break
-                    while rem:
-                        low = rem & -rem
-                        rem ^= low
-                        key = ((low.bit_length() - 1) << 32) | cid  # producer INIT = 0
-                        bit = link_bits.get(key)
-                        lb |= bit if bit is not None else link_bit(key)
-                if hs is None:
-                    da = dc = ds = 1.0  # UNREACHABLE_FEATURES
-                    k = unreachable_key
-                else:
-                    ha = hs.actions
-                    inter = (ab & ha).bit_count()
-                    da = 1.0 - inter / (ab.bit_count() + ha.bit_count() - inter)
-                    hl = hs.links
-                    if lb or hl:
-                        inter = (lb & hl).bit_count()
-                        dc = 1.0 - inter / (lb.bit_count() + hl.bit_count() - inter)
-                    else:
-                        dc = 0.0
-                    hstates = hs.states
-                    m = len(hstates)
-                    if length >= m:
-                        total = float(length - m)
-                        short = m
-                        n_long = length
-                    else:
-                        total = float(m - length)
-                        short = length
-                        n_long = m
-                    # dS, summed in step order as planner.distances does (float order matters)
-                    for j in range(short if short < depth else depth):  # noqa: FURB136 (no call per child)
-                        tj = hstates[j]
-                        pk = (mids[j] << 32) | tj
-                        d = pair_cache.get(pk)
-                        if d is None:
-                            d = pair_distance(mids[j], tj)
-                        total += d
-                    if short > depth:  # the child's own state s_{k+1} against t_{k+1}
-                        d = pair_distance(cmid, hstates[depth])
-                        total += d
-                    ds = total / n_long
-                    # the cell (see _Scorer.key), inline: this runs once per generated node
-                    k = (bisect_left(b0, da), bisect_left(b1, dc), bisect_left(b2, ds)) if cells else (da, dc, ds)
-                child_node = (node, a, child, cg, length, ab, lb, cmid, info)
-                generated += 1
-                push_node(child_node)
-                rank = rank_cache.get(k)
-                if rank is None:  # scored after the loop, in one batch; its place in the tie order is now
-                    misses_k.append(k)
-                    misses_x.append((da, dc, ds))
-                    pending.append((k, counter))
-                else:
-                    if observe is not None:
-                        observe(_steps_of(robot, child_node), (da, dc, ds), score_cache[k])
-                    heappush(open_list, rank | counter)
-                counter += 1
-            if misses_k:
-                scorer.fill(misses_k, misses_x)
-                for (k, order), x in zip(pending, misses_x):
-                    if observe is not None:
-                        observe(_steps_of(robot, store[order]), x, score_cache[k])
-                    heappush(open_list, rank_cache[k] | order)
+            _push_children(tables, node, succ, mids, steps, max_cost, open_list, store, observe)
     except OutOfTime:
         status = "time_limit"
+    return _result(problem, tables, status, candidates, improvements, nodes, len(store) - 1, max_cost, start)
 
+
+def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budget: ReconcileBudget,
+                     on_improvement: Callable[[Candidate], None] | None, start: float,
+                     deadline: float | None) -> ReconcileResult:
+    """The same search, its loop in `planner.compiled_search` (see there for what departs)."""
+    search = compiled_search.CompiledSearch(problem.robot, problem.human, problem.space, problem.model,
+                                            tables.expected, tables.humans, max_cost)
+    candidates: list[Candidate] = []
+    improvements: list[Candidate] = []
+    best_score = -math.inf
+    max_solutions = budget.max_solutions
+
+    def found(k: compiled_search.KernelCandidate) -> bool:
+        nonlocal best_score
+        cand = Candidate(search.steps(k.node), search.cost(k.node), k.score, Distances(*k.features),
+                         k.expected_index, k.nodes, k.seconds)
+        candidates.append(cand)
+        if cand.score > best_score:
+            best_score = cand.score
+            improvements.append(cand)
+            if on_improvement is not None:
+                on_improvement(cand)
+        return max_solutions is not None and len(candidates) >= max_solutions
+
+    status: Status
+    if max_solutions == 0:
+        status = "solution_limit"
+    else:
+        try:
+            status = search.run(max_nodes=budget.max_nodes, max_solutions=max_solutions, deadline=deadline,
+                                start=start, on_candidate=found)  # type: ignore[assignment]
+        except OutOfTime:
+            status = "time_limit"
+    tables.scorer.rows += int(search.counters[compiled_search.C_ROWS])
+    return _result(problem, tables, status, candidates, improvements, int(search.counters[compiled_search.C_NODES]),
+                   int(search.counters[compiled_search.C_GENERATED]) - 1, max_cost, start)
+
+
+def _prefix_of(node: _Node) -> tuple[list[int], list[tuple[int, int]]]:
+    """One walk up the prefix: its masked states s_1..s_k in order (also the loop check, since
+    masked-state ids identify states) and its STEPs latest-first (the producers of the next
+    step's preconditions)."""
+    depth = node[DEPTH]
+    mids = [0] * depth
+    steps = []
+    n = node
+    i = depth
+    while i:
+        i -= 1
+        _, _, _, _, _, _, _, mids[i], step = n
+        steps.append(step)
+        n = n[PARENT]
+    return mids, steps
+
+
+def _push_children(tables: _Tables, node: _Node, succ: list[tuple], mids: list[int],
+                   steps: list[tuple[int, int]], max_cost: int, open_list: list[int],
+                   store: list[_Node | None], observe: Observer | None) -> None:
+    """Generate the children of `node` within the bound that do not revisit a prefix state, and
+    push each with h = Exp(dA, dC, dS) against its state's M_H path (see the module docstring).
+
+    Written flat with every table in a local name: it runs once per generated node, and
+    attribute lookups and calls are most of what Python costs. Every float is computed as
+    `planner.distances` computes it (`1 - inter / union`, dS summed in step order)."""
+    space, scorer = tables.space, tables.scorer
+    link_bits, link_bit = space.link_bits, space.link_bit
+    pair_cache, pair_distance = space.pair_cache, space.pair_distance
+    score_cache, rank_cache = scorer.cache, scorer.ranks
+    cells = scorer.bounds is not None
+    b0, b1, b2 = scorer.bounds if cells else ((), (), ())
+    unreachable_key = tables.unreachable_key
+    producer_shift, atom_shift = LINK_PRODUCER_SHIFT, LINK_ATOM_SHIFT
+    push_node = store.append
+    _, _, _, g, depth, abits, lbits, _, _ = node
+    root_mid = tables.root_mid
+    length = depth + 1
+    pending: list[tuple[tuple, int]] = []
+    misses_k: list[tuple] = []
+    misses_x: list[tuple[float, float, float]] = []
+    for a, child, cost, abit, cid, pre, slinks, cmid, hs, info in succ:
+        cg = g + cost
+        if cg > max_cost or cmid == root_mid or cmid in mids:
+            continue
+        ab = abits | abit
+        # links of the new step: each fluent precondition from its latest producer, else init
+        lb = lbits | slinks
+        rem = pre
+        if rem:
+            for pcid, add in steps:
+                hit = rem & add
+                if hit:
+                    rem ^= hit
+                    while hit:
+                        low = hit & -hit
+                        hit ^= low
+                        key = (pcid << producer_shift) | ((low.bit_length() - 1) << atom_shift) | cid
+                        bit = link_bits.get(key)
+                        lb |= bit if bit is not None else link_bit(key)
+                    if not rem:
+                        break
+            while rem:
+                low = rem & -rem
+                rem ^= low
+                key = ((low.bit_length() - 1) << atom_shift) | cid  # producer INIT = 0
+                bit = link_bits.get(key)
+                lb |= bit if bit is not None else link_bit(key)
+        if hs is None:
+            da = dc = ds = 1.0  # UNREACHABLE_FEATURES
+            k = unreachable_key
+        else:
+            ha = hs.actions
+            inter = (ab & ha).bit_count()
+            da = 1.0 - inter / (ab.bit_count() + ha.bit_count() - inter)
+            hl = hs.links
+            if lb or hl:
+                inter = (lb & hl).bit_count()
+                dc = 1.0 - inter / (lb.bit_count() + hl.bit_count() - inter)
+            else:
+                dc = 0.0
+            hstates = hs.states
+            m = len(hstates)
+            if length >= m:
+                total = float(length - m)
+                short = m
+                n_long = length
+            else:
+                total = float(m - length)
+                short = length
+                n_long = m
+            for j in range(short if short < depth else depth):  # noqa: FURB136 (no call per child)
+                tj = hstates[j]
+                d = pair_cache.get((mids[j] << 32) | tj)  # FeatureSpace.pair_distance's key
+                if d is None:
+                    d = pair_distance(mids[j], tj)
+                total += d
+            if short > depth:  # the child's own state s_{k+1} against t_{k+1}
+                total += pair_distance(cmid, hstates[depth])
+            ds = total / n_long
+            # the cell (see _Scorer.key), inline: this runs once per generated node
+            k = (bisect_left(b0, da), bisect_left(b1, dc), bisect_left(b2, ds)) if cells else (da, dc, ds)
+        order = len(store)
+        child_node = (node, a, child, cg, length, ab, lb, cmid, info)
+        push_node(child_node)
+        rank = rank_cache.get(k)
+        if rank is None:  # scored after the loop, in one batch; its place in the tie order is now
+            misses_k.append(k)
+            misses_x.append((da, dc, ds))
+            pending.append((k, order))
+        else:
+            if observe is not None:
+                observe(_steps_of(tables.robot, child_node), (da, dc, ds), score_cache[k])
+            heappush(open_list, rank | order)
+    if misses_k:
+        scorer.fill(misses_k, misses_x)
+        for (k, order), x in zip(pending, misses_x):
+            if observe is not None:
+                observe(_steps_of(tables.robot, store[order]), x, score_cache[k])  # type: ignore[arg-type]
+            heappush(open_list, rank_cache[k] | order)
+
+
+def _result(problem: SearchInput, tables: _Tables, status: Status, candidates: list[Candidate],
+            improvements: list[Candidate], nodes: int, generated: int, max_cost: int,
+            start: float) -> ReconcileResult:
+    """The candidates ranked most explicable first (score desc, cost asc, found first)."""
     ranked = sorted(range(len(candidates)), key=lambda i: (-candidates[i].score, candidates[i].cost, i))
     return ReconcileResult(
         status=status, candidates=tuple(candidates[i] for i in ranked), improvements=tuple(improvements),
-        nodes=nodes, generated=generated, evaluations=generated, model_rows=scorer.rows,
+        nodes=nodes, generated=generated, model_rows=tables.scorer.rows,
         seconds=time.perf_counter() - start, max_cost=max_cost,
-        expected_count=len(expected), expected_complete=problem.expected_complete)
+        expected_count=len(tables.expected), expected_complete=problem.expected_complete)
 
 
 def score_plan(problem: SearchInput, steps: Sequence[str]) -> PlanScore:
@@ -494,20 +589,20 @@ def score_plan(problem: SearchInput, steps: Sequence[str]) -> PlanScore:
 
 
 def _steps_of(robot: Task, node: _Node) -> tuple[str, ...]:
+    """The prefix's action names, first step first."""
     out = []
-    while node[0] is not None:
-        out.append(robot.actions[node[1]].name)
-        node = node[0]
+    while node[PARENT] is not None:
+        out.append(robot.actions[node[ACTION]].name)
+        node = node[PARENT]
     return tuple(reversed(out))
 
 
-def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace,
-               closest_plan: Callable[[int, int, Sequence[int]], tuple[tuple[float, float, float], int]],
-               node: _Node, steps: list[tuple[int, int]], lbits: int, abits: int, mids: list[int],
-               nodes: int, seconds: float) -> Candidate:
+def _candidate(problem: SearchInput, tables: _Tables, node: _Node, steps: list[tuple[int, int]],
+               mids: list[int], nodes: int, seconds: float) -> Candidate:
     """Score a goal prefix as a plan: its links plus those into `goal`, against every E(P_H) plan."""
+    space = tables.space
     link_bits, link_bit = space.link_bits, space.link_bit
-    links = lbits
+    links = node[LINK_BITS]
     remaining = problem.robot.goal_pos
     for pcid, add in steps:  # latest first: each goal atom from its latest producer
         hit = remaining & add
@@ -527,17 +622,17 @@ def _candidate(problem: SearchInput, scorer: _Scorer, space: FeatureSpace,
         key = link_key(INIT, low.bit_length() - 1, GOAL)
         bit = link_bits.get(key)
         links |= bit if bit is not None else link_bit(key)
-    (da, dc, ds), index = closest_plan(abits, links, mids)
-    score = scorer.score((da, dc, ds))
-    return Candidate(_steps_of(problem.robot, node), node[3], score, Distances(da, dc, ds), index,
+    (da, dc, ds), index = tables.closest_plan(node[ACTION_BITS], links, mids)
+    score = tables.scorer.score((da, dc, ds))
+    return Candidate(_steps_of(problem.robot, node), node[G], score, Distances(da, dc, ds), index,
                      nodes, seconds)
 
 
 __all__ = [
     "UNREACHABLE_FEATURES",
-    "Budget",
     "Candidate",
     "PlanScore",
+    "ReconcileBudget",
     "ReconcileResult",
     "SearchInput",
     "expected_plans",

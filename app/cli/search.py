@@ -74,7 +74,7 @@ def search_command(
     from planner.learning import FEATURE_COLUMNS, ModelMismatch, check_human_model, load_model
     from planner.mapping import resolve_mapping
     from planner.pddl import load_domain, load_problem
-    from planner.reconcile import Budget, prepare, reconcile, score_plan
+    from planner.reconcile import ReconcileBudget, prepare, reconcile, score_plan
 
     robot_domain = load_domain(robot)
     human_domain = load_domain(human)
@@ -103,7 +103,8 @@ def search_command(
     if not search_input.expected_complete:
         warn(f"E(P_H) was cut at {len(search_input.expected_plans)} expected plan(s) (--expected-limit or "
               "--time-limit): features are against that subset")
-    budget = Budget(max_nodes or None, time_limit or None, max_solutions or None)
+    budget = ReconcileBudget(max_nodes=max_nodes or None, time_limit=time_limit or None,
+                             max_solutions=max_solutions or None)
 
     def stream(c: Candidate) -> None:
         if json_output:

@@ -20,7 +20,7 @@ from planner.compiled_model import compile_model
 from planner.distances import Vocabulary, distances, features, trace
 from planner.errors import PlannerError
 from planner.incremental import HumanPaths
-from planner.reconcile import UNREACHABLE_FEATURES, Budget, SearchInput, expected_plans, reconcile
+from planner.reconcile import UNREACHABLE_FEATURES, ReconcileBudget, SearchInput, expected_plans, reconcile
 from planner.task import Task
 from planner.validate import validate
 
@@ -88,7 +88,7 @@ def optimal_costs(task: Task) -> dict[int, int]:
 @pytest.mark.parametrize("size,max_cost", [((3, 2), 7), ((3, 3), 8), ((2, 2), 9)])
 def test_unbudgeted_search_finds_exactly_every_loopless_plan_within_the_bound(size, max_cost) -> None:
     robot, human = grid_tasks(*size, beacon_goal=True)
-    result = reconcile(_input(robot, human, _forest()), max_cost=max_cost, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _forest()), max_cost=max_cost, budget=ReconcileBudget.unlimited())
     found = [c.plan for c in result.candidates]
     assert result.status == "complete"
     assert len(found) == len(set(found))
@@ -127,7 +127,7 @@ def _symk_plans(domain: str, problem: str, max_cost: int) -> set[tuple[str, ...]
 def test_the_plan_set_equals_symk_cost_bounded_loopless_enumeration() -> None:
     problem = grid_problem(3, 3, beacon_goal=True)
     robot, human = grid_tasks(3, 3, beacon_goal=True)
-    result = reconcile(_input(robot, human, _forest()), max_cost=8, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _forest()), max_cost=8, budget=ReconcileBudget.unlimited())
     ours = {c.plan for c in result.candidates}
     assert len(ours) > 100
     assert ours == _symk_plans(ROBOT, problem, 8)
@@ -142,7 +142,7 @@ def test_heuristic_is_exp_of_the_distances_to_a_cost_optimal_human_prefix() -> N
     mask = robot.fluent_mask | human.fluent_mask
     vocabulary = Vocabulary()
     seen: list[tuple] = []
-    reconcile(inp, max_cost=7, budget=Budget.unlimited(), observe=lambda p, x, h: seen.append((p, x, h)))
+    reconcile(inp, max_cost=7, budget=ReconcileBudget.unlimited(), observe=lambda p, x, h: seen.append((p, x, h)))
     assert len(seen) > 200
     unreachable = 0
     for prefix, x, h in seen:
@@ -166,7 +166,7 @@ def test_unreachable_states_get_exp_of_the_maximal_distances() -> None:
     robot, human = grid_tasks(3, 2)
     estimator = _ridge()
     seen: list[tuple] = []
-    reconcile(_input(robot, human, estimator), max_cost=4, budget=Budget.unlimited(),
+    reconcile(_input(robot, human, estimator), max_cost=4, budget=ReconcileBudget.unlimited(),
               observe=lambda p, x, h: seen.append((p, x, h)))
     island = [(p, x, h) for p, x, h in seen if p and p[-1] == "hop c0-0 island"]
     assert island
@@ -180,7 +180,7 @@ def test_candidates_are_scored_against_the_expected_plans(make) -> None:
     robot, human = grid_tasks(3, 3, beacon_goal=True)
     estimator = make()
     inp = _input(robot, human, estimator)
-    result = reconcile(inp, max_cost=8, budget=Budget.unlimited())
+    result = reconcile(inp, max_cost=8, budget=ReconcileBudget.unlimited())
     assert result.candidates
     for c in result.candidates:
         f = features(robot, human, c.plan, inp.expected_plans)
@@ -192,7 +192,7 @@ def test_candidates_are_scored_against_the_expected_plans(make) -> None:
 def test_ranked_best_first_and_streamed_scores_strictly_increase() -> None:
     robot, human = grid_tasks(3, 3, beacon_goal=True)
     streamed = []
-    result = reconcile(_input(robot, human, _forest()), max_cost=9, budget=Budget.unlimited(),
+    result = reconcile(_input(robot, human, _forest()), max_cost=9, budget=ReconcileBudget.unlimited(),
                        on_improvement=streamed.append)
     keys = [(-c.score, c.cost) for c in result.candidates]
     assert keys == sorted(keys)
@@ -210,23 +210,23 @@ def test_ranked_best_first_and_streamed_scores_strictly_increase() -> None:
 def test_budgets_stop_cleanly_with_what_was_found() -> None:
     robot, human = grid_tasks(3, 3, beacon_goal=True)
     inp = _input(robot, human, _forest())
-    full = reconcile(inp, max_cost=9, budget=Budget.unlimited())
+    full = reconcile(inp, max_cost=9, budget=ReconcileBudget.unlimited())
     assert full.nodes > 500
-    by_nodes = reconcile(inp, max_cost=9, budget=Budget(max_nodes=300, time_limit=None, max_solutions=None))
+    by_nodes = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=300, time_limit=None, max_solutions=None))
     assert by_nodes.status == "node_limit" and by_nodes.nodes == 300
     # deterministic: the cut search found exactly what the full one had found by node 300
     assert {c.plan for c in by_nodes.candidates} == {c.plan for c in full.candidates if c.nodes <= 300}
-    by_solutions = reconcile(inp, max_cost=9, budget=Budget(max_nodes=None, time_limit=None, max_solutions=5))
+    by_solutions = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=None, max_solutions=5))
     assert by_solutions.status == "solution_limit" and len(by_solutions.candidates) == 5
-    by_time = reconcile(inp, max_cost=9, budget=Budget(max_nodes=None, time_limit=0.0, max_solutions=None))
+    by_time = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=0.0, max_solutions=None))
     assert by_time.status == "time_limit" and by_time.nodes < full.nodes
 
 
 def test_default_budget_is_finite_and_bad_budgets_are_refused() -> None:
-    b = Budget()
+    b = ReconcileBudget()
     assert b.max_nodes is not None and b.time_limit is not None and b.max_solutions is not None
     with pytest.raises(PlannerError, match="max_nodes"):
-        Budget(max_nodes=-1)
+        ReconcileBudget(max_nodes=-1)
     robot, human = grid_tasks(2, 2)
     with pytest.raises(PlannerError, match="max_cost"):
         reconcile(_input(robot, human, _ridge()), max_cost=-1)
@@ -234,14 +234,14 @@ def test_default_budget_is_finite_and_bad_budgets_are_refused() -> None:
 
 def test_bound_below_every_plan_finds_nothing_and_says_complete() -> None:
     robot, human = grid_tasks(3, 2)
-    result = reconcile(_input(robot, human, _ridge()), max_cost=2, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _ridge()), max_cost=2, budget=ReconcileBudget.unlimited())
     assert result.status == "complete" and result.candidates == () and result.best is None
 
 
 def test_a_goal_node_is_still_expanded() -> None:
     """With the beacon free to toggle at the goal, plans extend other plans."""
     robot, human = grid_tasks(2, 1)
-    result = reconcile(_input(robot, human, _ridge()), max_cost=3, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _ridge()), max_cost=3, budget=ReconcileBudget.unlimited())
     plans = {c.plan for c in result.candidates}
     assert ("move c0-0 c1-0",) in plans
     assert ("move c0-0 c1-0", "beacon-on") in plans
@@ -294,7 +294,7 @@ def test_most_explicable_plan_differs_from_the_optimal_one_where_that_is_not_exp
         optimal = score_plan(inp, fd.plan)
         runnable = [validate(robot, e).cost for e in plans if validate(robot, e).valid]
         bound = max([fd.cost + 3] + ([min(runnable)] if runnable else []))
-        result = reconcile(inp, max_cost=bound, budget=Budget(max_nodes=300_000, time_limit=60, max_solutions=None))
+        result = reconcile(inp, max_cost=bound, budget=ReconcileBudget(max_nodes=300_000, time_limit=60, max_solutions=None))
         best = result.best
         assert best is not None, problem.name
         assert best.score >= optimal.score, problem.name
@@ -312,7 +312,7 @@ def test_the_collector_thresholds_are_restored_after_a_search() -> None:
     robot, human = grid_tasks(2, 2)
     inp = _input(robot, human, _ridge())
     seen = []
-    reconcile(inp, max_cost=4, budget=Budget.unlimited(), observe=lambda *a: seen.append(gc.get_threshold()))
+    reconcile(inp, max_cost=4, budget=ReconcileBudget.unlimited(), observe=lambda *a: seen.append(gc.get_threshold()))
     assert seen and seen[0][0] >= 100_000
     assert gc.get_threshold() == before
 
@@ -320,7 +320,7 @@ def test_the_collector_thresholds_are_restored_after_a_search() -> None:
         raise RuntimeError("callback failed")
 
     with pytest.raises(RuntimeError):
-        reconcile(inp, max_cost=4, budget=Budget.unlimited(), on_improvement=boom)
+        reconcile(inp, max_cost=4, budget=ReconcileBudget.unlimited(), on_improvement=boom)
     assert gc.get_threshold() == before
 
 
@@ -331,7 +331,7 @@ def test_exhaustive_search_equals_brute_force_on_random_grids(width: int, height
                                                               beacon: bool, island: bool) -> None:
     robot, human = grid_tasks(width, height, beacon_goal=beacon, island=island)
     streamed: list = []
-    result = reconcile(_input(robot, human, _ridge()), max_cost=bound, budget=Budget.unlimited(),
+    result = reconcile(_input(robot, human, _ridge()), max_cost=bound, budget=ReconcileBudget.unlimited(),
                        on_improvement=streamed.append)
     assert result.status == "complete"
     assert sorted(c.plan for c in result.candidates) == sorted(brute_force_plans(robot, bound))
