@@ -69,11 +69,12 @@ def supports(model: CompiledModel) -> bool:
     return model.kind in ("forest", "tree")
 
 
-@dataclass
+@dataclass(frozen=True, slots=True)
 class KernelCandidate:
     """A candidate as the kernel records it, before it becomes a `Candidate`."""
 
-    node: int
+    plan: tuple[str, ...]
+    cost: int
     nodes: int
     score: float
     features: tuple[float, float, float]
@@ -107,6 +108,7 @@ class CompiledSearch:
     def __init__(self, robot: Task, human: Task, space: FeatureSpace, model: CompiledModel,
                  expected: ExpectedSet, humans: HumanPaths, max_cost: int) -> None:
         self.robot, self.space, self.humans = robot, space, humans
+        self.names = [a.name for a in robot.actions]
         self.gen = SuccessorGenerator(robot)
         n_atoms = len(robot.atoms)
         self.vocabulary_size = len(space.vocabulary)
@@ -373,30 +375,24 @@ class CompiledSearch:
 
     def _report(self, first: int, nodes0: int, t0: float, t1: float, start: float,
                 on_candidate: Callable[[KernelCandidate], bool]) -> bool:
+        """Hand the candidates found since `first` over, in the order found (True: stop)."""
         c = self.counters
         n = int(c[C_CANDIDATES])
+        if n == first:
+            return False
         span = max(1, int(c[C_NODES]) - nodes0)
-        for i in range(first, n):
-            found = int(self.c_nodes[i])
+        node_ids = self.c_node[first:n]
+        steps, lengths = _plans(node_ids, self.n_parent, self.n_action, self.n_depth)
+        names = self.names
+        for i, (node, found, index, (score, da, dc, ds), row, length) in enumerate(zip(
+                node_ids.tolist(), self.c_nodes[first:n].tolist(), self.c_index[first:n].tolist(),
+                self.c_values[first:n].tolist(), steps.tolist(), lengths.tolist())):
             seconds = t0 - start + (t1 - t0) * min(1.0, (found - nodes0) / span)
-            v = self.c_values[i]
-            cand = KernelCandidate(int(self.c_node[i]), found, float(v[0]), (float(v[1]), float(v[2]), float(v[3])),
-                                   int(self.c_index[i]), seconds)
+            cand = KernelCandidate(tuple([names[a] for a in row[:length]]), int(self.n_g[node]), found,
+                                   score, (da, dc, ds), index, seconds)
             if on_candidate(cand):
                 return True
         return False
-
-    def steps(self, node: int) -> tuple[str, ...]:
-        """The action names of node `node`'s prefix, first step first."""
-        out = []
-        actions = self.robot.actions
-        while node:
-            out.append(actions[self.n_action[node]].name)
-            node = int(self.n_parent[node])
-        return tuple(reversed(out))
-
-    def cost(self, node: int) -> int:
-        return int(self.n_g[node])
 
 
 def _distinct(values):  # type: ignore[no-untyped-def]
@@ -469,6 +465,24 @@ def _heap_pop(heap_h, heap_id, size):  # pragma: no cover - compiled
     if size > 0:
         heap_h[i] = h
         heap_id[i] = node
+
+
+@njit(cache=True)
+def _plans(node_ids, n_parent, n_action, n_depth):  # pragma: no cover - compiled
+    """The action indices of each node's prefix, first step first (rows padded), and their lengths."""
+    longest = 0
+    for v in node_ids:
+        longest = max(longest, n_depth[v])
+    out = np.zeros((node_ids.shape[0], max(1, longest)), dtype=np.int64)
+    lengths = np.empty(node_ids.shape[0], dtype=np.int64)
+    for i in range(node_ids.shape[0]):
+        v = node_ids[i]
+        d = n_depth[v]
+        lengths[i] = d
+        for j in range(d - 1, -1, -1):
+            out[i, j] = n_action[v]
+            v = n_parent[v]
+    return out, lengths
 
 
 @njit(cache=True)

@@ -418,8 +418,7 @@ def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budge
 
     def found(k: compiled_search.KernelCandidate) -> bool:
         nonlocal best_score
-        cand = Candidate(search.steps(k.node), search.cost(k.node), k.score, Distances(*k.features),
-                         k.expected_index, k.nodes, k.seconds)
+        cand = Candidate(k.plan, k.cost, k.score, Distances(*k.features), k.expected_index, k.nodes, k.seconds)
         candidates.append(cand)
         if cand.score > best_score:
             best_score = cand.score

@@ -3,7 +3,9 @@
 Each plan that beats the best score so far is printed the moment it is found (with `--json`: one
 JSON object per line, flushed, with `plan`, `cost`, `score`, `nodes`, `seconds`); then a final
 line (`"final": true`) carries the ranked candidates, the search's figures, and the cost-optimal
-M_R plan from Fast Downward with its own predicted score, for comparison.
+M_R plan from Fast Downward with its own predicted score, for comparison. `--top K` bounds the
+ranked list (default 10 as text, 100 with `--json`, 0 for all); the final line's
+`candidate_count` and `candidates_omitted` say how many were found and how many were left out.
 
 Budgets always apply (finite defaults): `--max-nodes`, `--time-limit` (the search; E(P_H) and
 Fast Downward get their own `--time-limit` each), `--max-solutions`; `0` for any of them means
@@ -29,6 +31,12 @@ from app.cli.options import JsonOption
 
 if TYPE_CHECKING:
     from planner.reconcile import Candidate, PlanScore
+
+#: Candidates the final report lists unless `--top` says otherwise: a screenful as text; with
+#: `--json`, enough for any ranking a consumer shows, while the full set (tens of thousands of
+#: plans, megabytes on one line) is asked for explicitly with `--top 0`.
+TOP_TEXT = 10
+TOP_JSON = 100
 
 
 def _line(data: dict[str, Any]) -> None:
@@ -66,6 +74,9 @@ def search_command(
     allow_model_mismatch: Annotated[bool, typer.Option(
         "--allow-model-mismatch", help="Use a model trained against another M_H (a warning says so).")] = False,
     no_optimal: Annotated[bool, typer.Option("--no-optimal", help="Skip the Fast Downward comparison plan.")] = False,
+    top: Annotated[int | None, typer.Option(
+        "--top", min=0, show_default=False,
+        help=f"List the best K candidates at the end (default {TOP_TEXT}, with --json {TOP_JSON}; 0: all).")] = None,
     json_output: JsonOption = False,
 ) -> None:
     """Reconciliation search: every loopless M_R plan of cost <= C, most explicable first.
@@ -117,17 +128,23 @@ def search_command(
 
     result = reconcile(search_input, max_cost=max_cost, budget=budget, on_improvement=stream)
     optimal = None if no_optimal else _optimal(robot, problem, time_limit, search_input, score_plan)
+    limit = (TOP_JSON if json_output else TOP_TEXT) if top is None else top
+    listed = result.candidates if limit == 0 else result.candidates[:limit]
+    omitted = len(result.candidates) - len(listed)
     if json_output:
         _line({"final": True, "status": result.status, "nodes": result.nodes, "generated": result.generated,
                "model_rows": result.model_rows, "seconds": round(result.seconds, 6), "max_cost": max_cost,
                "expected_count": result.expected_count, "expected_complete": result.expected_complete,
-               "candidates": [_candidate(c, nodes=c.nodes, seconds=round(c.seconds, 6)) for c in result.candidates],
+               "candidate_count": len(result.candidates), "candidates_omitted": omitted,
+               "candidates": [_candidate(c, nodes=c.nodes, seconds=round(c.seconds, 6)) for c in listed],
                "optimal": optimal})
     else:
         typer.echo(f"{result.status}: {len(result.candidates)} candidate(s), {result.nodes} nodes expanded, "
                    f"{result.seconds:.3f}s")
-        for rank, c in enumerate(result.candidates[:10], start=1):
+        for rank, c in enumerate(listed, start=1):
             typer.echo(f"  {rank}. score {c.score:.4f}  cost {c.cost}: " + ", ".join(c.plan))
+        if omitted:
+            typer.echo(f"  ... and {omitted} more (--top 0 lists all)")
         if optimal is not None:
             if optimal.get("plan") is not None:
                 typer.echo(f"optimal M_R plan (Fast Downward): score {optimal['score']:.4f}  cost "

@@ -75,6 +75,32 @@ def test_budgets_reach_the_search(files: dict[str, Path]) -> None:
     assert final["status"] == "node_limit" and final["nodes"] == 5
 
 
+def test_top_bounds_the_final_ranking_and_says_how_many_were_left_out(files: dict[str, Path]) -> None:
+    args = ("--max-cost", "9", "--max-nodes", "0", "--max-solutions", "0", "--no-optimal", "--json")
+    code, out, _ = _run(files, *args, "--top", "0")
+    every = json.loads(out.splitlines()[-1])
+    assert code == 0 and every["candidates_omitted"] == 0
+    total = every["candidate_count"]
+    assert total == len(every["candidates"]) > 100  # enough that the JSON default cuts
+    code, out, _ = _run(files, *args)
+    default = json.loads(out.splitlines()[-1])
+    assert len(default["candidates"]) == 100
+    assert default["candidate_count"] == total and default["candidates_omitted"] == total - 100
+
+    def plans(line: dict) -> list:
+        return [(c["plan"], c["score"], c["nodes"]) for c in line["candidates"]]
+
+    assert plans(default) == plans(every)[:100]  # the best ones, in rank order
+    code, out, _ = _run(files, *args, "--top", "3")
+    three = json.loads(out.splitlines()[-1])
+    assert plans(three) == plans(every)[:3] and three["candidates_omitted"] == total - 3
+    code, out, _ = _run(files, "--max-cost", "9", "--max-nodes", "0", "--max-solutions", "0", "--no-optimal",
+                        "--top", "2")
+    assert code == 0
+    listed = [line for line in out.splitlines() if line.startswith("  ") and ". score " in line]
+    assert len(listed) == 2 and f"... and {total - 2} more (--top 0 lists all)" in out
+
+
 def test_no_plan_within_the_bound_exits_1(files: dict[str, Path]) -> None:
     code, out, _ = _run(files, "--max-cost", "2", "--no-optimal", "--json")
     assert code == 1
