@@ -15,12 +15,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.ensemble import RandomForestRegressor
 from sklearn.linear_model import Ridge
+from sklearn.tree import DecisionTreeRegressor
 
 from planner.compiled_model import compile_model
 from planner.distances import Vocabulary, distances, features, trace
 from planner.errors import PlannerError
 from planner.incremental import HumanPaths
-from planner.reconcile import UNREACHABLE_FEATURES, ReconcileBudget, SearchInput, expected_plans, reconcile
+from planner.reconcile import (
+    UNREACHABLE_FEATURES,
+    Candidate,
+    ReconcileBudget,
+    ReconcileResult,
+    SearchInput,
+    expected_plans,
+    reconcile,
+)
 from planner.task import Task
 from planner.validate import validate
 
@@ -33,6 +42,12 @@ def _forest() -> RandomForestRegressor:
     X = rng.random((300, 3))
     y = np.clip(1.0 - 0.5 * X[:, 0] - 0.3 * X[:, 1] - 0.4 * X[:, 2] + rng.normal(0, 0.05, 300), 0, 1)
     return RandomForestRegressor(n_estimators=30, max_depth=7, random_state=0).fit(X, y)
+
+
+def _tree() -> DecisionTreeRegressor:
+    rng = np.random.default_rng(2)
+    X = rng.random((200, 3))
+    return DecisionTreeRegressor(max_depth=6, random_state=0).fit(X, 1.0 - X.mean(axis=1))
 
 
 def _ridge() -> Ridge:
@@ -326,13 +341,91 @@ def test_the_collector_thresholds_are_restored_after_a_search() -> None:
 
 @settings(max_examples=25, deadline=None)
 @given(width=st.integers(1, 3), height=st.integers(1, 3), bound=st.integers(0, 8), beacon=st.booleans(),
-       island=st.booleans())
+       island=st.booleans(), forest=st.booleans())
 def test_exhaustive_search_equals_brute_force_on_random_grids(width: int, height: int, bound: int,
-                                                              beacon: bool, island: bool) -> None:
+                                                              beacon: bool, island: bool, forest: bool) -> None:
+    """Both loops: a forest runs the compiled one, Ridge the Python one."""
     robot, human = grid_tasks(width, height, beacon_goal=beacon, island=island)
     streamed: list = []
-    result = reconcile(_input(robot, human, _ridge()), max_cost=bound, budget=ReconcileBudget.unlimited(),
-                       on_improvement=streamed.append)
+    result = reconcile(_input(robot, human, _forest() if forest else _ridge()), max_cost=bound,
+                       budget=ReconcileBudget.unlimited(), on_improvement=streamed.append)
     assert result.status == "complete"
     assert sorted(c.plan for c in result.candidates) == sorted(brute_force_plans(robot, bound))
     assert all(a.score < b.score for a, b in zip(streamed, streamed[1:]))
+
+
+# ------------------------------------------------------- the compiled loop against the Python loop
+
+def _outcome(result: ReconcileResult) -> tuple:
+    """Everything a search reports except its timings."""
+    def key(c: Candidate) -> tuple:
+        return (c.plan, c.cost, c.score, c.distances, c.expected_index, c.nodes)
+    return (result.status, result.nodes, result.generated, [key(c) for c in result.candidates],
+            [key(c) for c in result.improvements], result.expected_count)
+
+
+def _both(inp: SearchInput, max_cost: int, budget: ReconcileBudget) -> tuple[ReconcileResult, ReconcileResult]:
+    compiled = reconcile(inp, max_cost=max_cost, budget=budget)
+    python = reconcile(inp, max_cost=max_cost, budget=budget, engine="python")
+    return compiled, python
+
+
+def test_tree_models_take_the_compiled_loop_and_others_the_python_loop() -> None:
+    from planner.compiled_search import supports
+
+    assert supports(compile_model(_forest())) and supports(compile_model(_tree()))
+    assert not supports(compile_model(_ridge()))
+    robot, human = grid_tasks(2, 2)
+    with pytest.raises(PlannerError, match="engine"):
+        reconcile(_input(robot, human, _forest()), max_cost=3, engine="fast")  # type: ignore[arg-type]
+
+
+@settings(max_examples=20, deadline=None)
+@given(width=st.integers(1, 4), height=st.integers(1, 3), bound=st.integers(0, 9), beacon=st.booleans(),
+       island=st.booleans(), tree=st.booleans(), max_nodes=st.sampled_from([None, 1, 7, 300]),
+       max_solutions=st.sampled_from([None, 1, 4, 50]))
+def test_the_compiled_loop_reports_exactly_what_the_python_loop_reports(
+        width: int, height: int, bound: int, beacon: bool, island: bool, tree: bool, max_nodes: int | None,
+        max_solutions: int | None) -> None:
+    """Same candidates, scores, features, expected plans, node counts and budget cuts, bit for bit."""
+    robot, human = grid_tasks(width, height, beacon_goal=beacon, island=island)
+    inp = _input(robot, human, _tree() if tree else _forest())
+    budget = ReconcileBudget(max_nodes=max_nodes, time_limit=None, max_solutions=max_solutions)
+    compiled, python = _both(inp, bound, budget)
+    assert _outcome(compiled) == _outcome(python)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("slug", ["car", "delivery"])
+def test_the_compiled_loop_equals_the_python_loop_on_every_study_test_problem(slug: str) -> None:
+    """The studies' own domains (the car's action mapping, negative preconditions, statics), with
+    a forest as `train` keeps it, at the must-show bound (optimal + 3, or the cheapest expected
+    plan M_R runs), cut at a node budget that leaves the larger searches partway."""
+    from planner.grounding import ground_pair
+    from planner.search import optimal_plan
+    from planner.study import load_study, reference_human
+
+    study = load_study(STUDIES / slug)
+    human, _ = reference_human(study)
+    mapping = study.mapping.for_human(human)
+    model = compile_model(_forest())
+    for problem in (p for p in study.problems if p.split == "test"):
+        robot_task, human_task = ground_pair(study.robot, human, problem.problem)
+        plans, complete = expected_plans(human_task)
+        inp = SearchInput(robot_task, human_task, model, plans, mapping, complete)
+        runnable = [validate(robot_task, e).cost for e in plans if validate(robot_task, e).valid]
+        bound = max([(optimal_plan(robot_task).cost or 0) + 3] + ([min(runnable)] if runnable else []))
+        compiled, python = _both(inp, bound, ReconcileBudget(max_nodes=4000, time_limit=None, max_solutions=None))
+        assert compiled.candidates, problem.name
+        assert _outcome(compiled) == _outcome(python), problem.name
+
+
+def test_a_time_limit_stops_the_compiled_loop_cleanly() -> None:
+    robot, human = grid_tasks(3, 3, beacon_goal=True)
+    inp = _input(robot, human, _forest())
+    stopped = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=0.0, max_solutions=None))
+    assert stopped.status == "time_limit" and stopped.nodes == 0 and stopped.candidates == ()
+    streamed: list = []
+    none = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=None, max_solutions=0),
+                     on_improvement=streamed.append)
+    assert none.status == "solution_limit" and none.nodes == 0 and streamed == []
