@@ -134,6 +134,13 @@ class CompiledModel:
         """
         if self.kind == "ridge":
             return None
+        cached = self.__dict__.get("_cell_boundaries")
+        if cached is None:  # a property of the fitted model: computed once, every search reads it
+            cached = self._compute_cell_boundaries()
+            object.__setattr__(self, "_cell_boundaries", cached)
+        return cached
+
+    def _compute_cell_boundaries(self) -> tuple[tuple[float, ...], ...]:
         inner = self.left != np.arange(self.left.size)
         out = []
         for f in range(self.n_features):

@@ -106,10 +106,11 @@ class CompiledSearch:
     `on_candidate(KernelCandidate) -> bool` (True: stop, the solution budget is reached)."""
 
     def __init__(self, robot: Task, human: Task, space: FeatureSpace, model: CompiledModel,
-                 expected: ExpectedSet, humans: HumanPaths, max_cost: int) -> None:
+                 expected: ExpectedSet, humans: HumanPaths, max_cost: int,
+                 generator: SuccessorGenerator | None = None) -> None:
         self.robot, self.space, self.humans = robot, space, humans
         self.names = [a.name for a in robot.actions]
-        self.gen = SuccessorGenerator(robot)
+        self.gen = generator or SuccessorGenerator(robot)
         n_atoms = len(robot.atoms)
         self.vocabulary_size = len(space.vocabulary)
         if (self.vocabulary_size ** 2) * max(1, n_atoms) >= 2**62:
@@ -171,6 +172,7 @@ class CompiledSearch:
         self.h_state_start = np.zeros(257, dtype=np.int64)
         self.h_state = np.zeros(1024, dtype=np.int64)
         self.n_human = 0
+        self._pending_humans: list[PathSummary] = []
         # nodes: parent, action, masked-state id, cost, depth, range of the last step's links
         cap = 4096
         self.n_parent = np.zeros(cap, dtype=np.int64)
@@ -264,32 +266,42 @@ class CompiledSearch:
         self.s_action = _grown(self.s_action, end)
         self.s_child = _grown(self.s_child, end)
         self.s_human = _grown(self.s_human, end)
-        for i, (a, cmid, h) in enumerate(entries):
-            self.s_action[start + i], self.s_child[start + i], self.s_human[start + i] = a, cmid, h
+        if entries:
+            self.s_action[start:end], self.s_child[start:end], self.s_human[start:end] = zip(*entries)
         self.counters[C_SUCC] = end
+        self._flush_humans()
         self._grow_states()
         self.succ_start[mid], self.succ_count[mid] = start, len(entries)
         self.is_goal[mid] = self.robot.is_goal(state)
         self.expanded[mid] = True
 
     def _human(self, state: int, summary: PathSummary | None) -> int:
+        """The index of `state`'s M_H summary in the h_* arrays (-1: M_H cannot reach it), added
+        to `_pending_humans` when new (`_flush_humans` writes them)."""
         if summary is None:
             return -1
         i = self.h_index.get(state)
-        if i is not None:
-            return i
-        i = self.n_human
-        self.h_index[state] = i
-        self.n_human += 1
-        for kind, values in (("action", list(iter_bits(summary.actions))),
-                             ("link", list(iter_bits(summary.links))), ("state", list(summary.states))):
-            starts = _grown(getattr(self, f"h_{kind}_start"), i + 2)
-            flat = _grown(getattr(self, f"h_{kind}"), int(starts[i]) + len(values) + 1)
-            flat[starts[i]: starts[i] + len(values)] = values
-            starts[i + 1] = starts[i] + len(values)
+        if i is None:
+            i = self.h_index[state] = self.n_human + len(self._pending_humans)
+            self._pending_humans.append(summary)
+        return i
+
+    def _flush_humans(self) -> None:
+        """Append the pending summaries to the ragged h_* arrays, one numpy write per array."""
+        pending, self._pending_humans = self._pending_humans, []
+        if not pending:
+            return
+        first, self.n_human = self.n_human, self.n_human + len(pending)
+        for kind, rows in (("action", [_positions(h.actions) for h in pending]),
+                           ("link", [_positions(h.links) for h in pending]),
+                           ("state", [np.asarray(h.states, dtype=np.int64) for h in pending])):
+            starts = _grown(getattr(self, f"h_{kind}_start"), self.n_human + 1)
+            lengths = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+            starts[first + 1: self.n_human + 1] = starts[first] + np.cumsum(lengths)
+            flat = _grown(getattr(self, f"h_{kind}"), int(starts[self.n_human]) + 1)
+            flat[starts[first]: starts[self.n_human]] = np.concatenate(rows)
             setattr(self, f"h_{kind}_start", starts)
             setattr(self, f"h_{kind}", flat)
-        return i
 
     def _grow_states(self) -> None:
         n = len(self.space.masked) + 1
@@ -393,6 +405,15 @@ class CompiledSearch:
             if on_candidate(cand):
                 return True
         return False
+
+
+def _positions(bits: int) -> np.ndarray:
+    """The indices of the set bits of `bits`, lowest first (as `iter_bits`, without a Python
+    step per bit: a summary's link set has dozens)."""
+    if not bits:
+        return np.zeros(0, dtype=np.int64)
+    raw = np.frombuffer(bits.to_bytes((bits.bit_length() + 7) // 8, "little"), dtype=np.uint8)
+    return np.flatnonzero(np.unpackbits(raw, bitorder="little")).astype(np.int64)
 
 
 def _distinct(values):  # type: ignore[no-untyped-def]

@@ -322,7 +322,7 @@ class _Tables:
         self.closest_plan = closest_to(space, self.expected)
         self.unreachable_key = self.scorer.key(UNREACHABLE_FEATURES)
         self.root_mid = space.state_id(robot.init)
-        self._gen = SuccessorGenerator(robot)
+        self.gen = SuccessorGenerator(robot)
         self._static_atoms = ~(robot.fluent_mask | human.fluent_mask)
         cids = space.robot_ids
         self._static_links = [space.step_links(a.pre_pos & self._static_atoms, cids[i], {})
@@ -336,7 +336,7 @@ class _Tables:
         """The successor entries of `state` (see the table above), cached with its goal test."""
         actions, cids, space, fluent = self.robot.actions, self.space.robot_ids, self.space, ~self._static_atoms
         out = []
-        for a in self._gen.applicable(state):
+        for a in self.gen.applicable(state):
             act = actions[a]
             child = act.apply(state)
             out.append((a, child, act.cost, 1 << cids[a], cids[a], act.pre_pos & fluent, self._static_links[a],
@@ -410,7 +410,7 @@ def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budge
                      deadline: float | None) -> ReconcileResult:
     """The same search, its loop in `planner.compiled_search` (see there for what departs)."""
     search = compiled_search.CompiledSearch(problem.robot, problem.human, problem.space, problem.model,
-                                            tables.expected, tables.humans, max_cost)
+                                            tables.expected, tables.humans, max_cost, tables.gen)
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
     best_score = -math.inf
