@@ -173,6 +173,8 @@ class CompiledSearch:
         self.h_state = np.zeros(1024, dtype=np.int64)
         self.n_human = 0
         self._pending_humans: list[PathSummary] = []
+        #: states expanded but not yet marked so: mid -> (first entry, entries, goal test)
+        self._queued: dict[int, tuple[int, int, bool]] = {}
         # nodes: parent, action, masked-state id, cost, depth, range of the last step's links
         cap = 4096
         self.n_parent = np.zeros(cap, dtype=np.int64)
@@ -251,8 +253,24 @@ class CompiledSearch:
         consumer = key & 0xFFFF_FFFF
         return (producer * max(1, self.n_atoms) + atom) * self.vocabulary_size + consumer
 
-    def _expand_state(self, mid: int) -> None:
-        """Successors of masked state `mid` and the M_H summaries of their states."""
+    def _expand_states(self, mid: int) -> None:
+        """Successors of masked state `mid`, and of its children's states too: the kernel will
+        soon ask for most of them, and a round trip per state costs more than the lookahead
+        (which changes nothing found: successors and M_H paths do not depend on query order)."""
+        entries = self._successors(mid)
+        self._grow_states()  # room for the children's flags
+        for child in dict.fromkeys(e[1] for e in entries):
+            if not self.expanded[child] and child not in self._queued:
+                self._successors(child)
+        self._flush_humans()
+        self._grow_states()
+        self.expanded[list(self._queued)] = True
+        for m, (start, count, goal) in self._queued.items():
+            self.succ_start[m], self.succ_count[m], self.is_goal[m] = start, count, goal
+        self._queued.clear()
+
+    def _successors(self, mid: int) -> list[tuple[int, int, int]]:
+        """Append `mid`'s successor entries (action, child masked-state id, M_H summary index)."""
         space, humans, actions = self.space, self.humans, self.robot.actions
         state = self.raw[mid]
         entries = []
@@ -269,11 +287,8 @@ class CompiledSearch:
         if entries:
             self.s_action[start:end], self.s_child[start:end], self.s_human[start:end] = zip(*entries)
         self.counters[C_SUCC] = end
-        self._flush_humans()
-        self._grow_states()
-        self.succ_start[mid], self.succ_count[mid] = start, len(entries)
-        self.is_goal[mid] = self.robot.is_goal(state)
-        self.expanded[mid] = True
+        self._queued[mid] = (start, len(entries), self.robot.is_goal(state))
+        return entries
 
     def _human(self, state: int, summary: PathSummary | None) -> int:
         """The index of `state`'s M_H summary in the h_* arrays (-1: M_H cannot reach it), added
@@ -376,7 +391,7 @@ class CompiledSearch:
             if code == SOLUTIONS:
                 return "solution_limit"
             if code == NEED_STATE:
-                self._expand_state(int(c[C_NEED]))
+                self._expand_states(int(c[C_NEED]))
             elif code == GROW:
                 if grew_at == int(c[C_NODES]):
                     raise RuntimeError("compiled search: growing the arrays made no room (a bug)")

@@ -24,12 +24,14 @@ one, as soon as it is found. Budgets (expanded nodes, seconds, solutions) stop t
 with what it found; they have finite defaults, so nothing runs unbounded unless a caller asks
 for it explicitly (`ReconcileBudget.unlimited()`).
 
-Speed: the learned model is compiled (`planner.compiled_model`, numba kernels) and scores are
-cached per feature cell (trees) or per feature vector (Ridge), the misses of one expansion
-evaluated in one batch; open-list entries are single ints (`heap_rank`); features grow
-incrementally (`planner.incremental`); successors, their fluent-masked states and their M_H
-paths are cached per robot state; candidates are scored against E(P_H) by a compiled kernel.
-`bench/search.py` measures it.
+Speed: for tree models (a forest, one tree) the loop runs compiled (`planner.compiled_search`,
+numba), with Python doing only what happens once per robot state or per candidate; it reports
+exactly what the Python loop here reports (the tests compare them). The Python loop below is the
+readable definition, and runs for Ridge and AdaBoost (whose scores the kernel does not reproduce
+bit for bit) and when `observe` is given. In both, scores are cached per feature cell (trees) or
+per feature vector (Ridge); features grow incrementally (`planner.incremental`); successors and
+their M_H paths are computed once per robot state; candidates are scored against E(P_H) by a
+compiled kernel. `bench/search.py` measures both loops.
 """
 
 from __future__ import annotations
