@@ -367,6 +367,10 @@ class CompiledSearch:
             self.space.state_words, self.b0, self.b1, self.b2, self.cache_keys, self.cache_values, self.forest,
             self.c_node, self.c_nodes, self.c_index, self.c_values)
 
+    def load(self) -> None:
+        """Make the kernel ready (load or compile it) with a call that expands nothing."""
+        self._call(int(self.counters[C_NODES]), -1)
+
     def run(self, *, max_nodes: int | None, max_solutions: int | None, deadline: float | None,
             start: float, on_candidate: Callable[[KernelCandidate], bool]) -> str:
         """Search until the open list empties or a budget stops it; the status, as `Status`."""

@@ -311,7 +311,7 @@ class HumanPaths:
         self._space = space
         self._task = human
         self._gen = SuccessorGenerator(human)
-        self._deadline = deadline
+        self.deadline = deadline
         self._g: dict[int, int] = {human.init: 0}
         self._parent: dict[int, tuple[int, int]] = {}
         self._heap: list[tuple[int, int, int]] = [(0, 0, human.init)]
@@ -345,7 +345,7 @@ class HumanPaths:
             if state in settled or cost > g[state]:
                 continue
             pops += 1
-            if self._deadline is not None and pops & 255 == 0 and time.perf_counter() > self._deadline:
+            if self.deadline is not None and pops & 255 == 0 and time.perf_counter() > self.deadline:
                 heappush(heap, (cost, -1, state))  # put it back: the search may be resumed later
                 raise OutOfTime
             link = parent.get(state)

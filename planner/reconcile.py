@@ -371,6 +371,8 @@ def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
     open_list: list[int] = [heap_rank(math.inf)]
     store: list[_Node | None] = [root]
     counter_mask = (1 << COUNTER_BITS) - 1
+    push_children = _child_pusher(tables, max_cost, open_list, store, observe)
+    successors, goal_of = tables.successors, tables.goal_of
     if max_solutions == 0:
         status, open_list = "solution_limit", []
     try:
@@ -387,10 +389,10 @@ def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
             nodes += 1
             mids, steps = _prefix_of(node)
             mid = node[MID]
-            succ = tables.successors.get(mid)
+            succ = successors.get(mid)
             if succ is None:
                 succ = tables.expand_state(node[STATE], mid)
-            if tables.goal_of[mid]:
+            if goal_of[mid]:
                 cand = _candidate(problem, tables, node, steps, mids, nodes, time.perf_counter() - start)
                 candidates.append(cand)
                 if cand.score > best_score:
@@ -401,7 +403,7 @@ def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
                 if max_solutions is not None and len(candidates) >= max_solutions:
                     status = "solution_limit"
                     break
-            _push_children(tables, node, succ, mids, steps, max_cost, open_list, store, observe)
+            push_children(node, succ, mids, steps)
     except OutOfTime:
         status = "time_limit"
     return _result(problem, tables, status, candidates, improvements, nodes, len(store) - 1, max_cost, start)
@@ -413,6 +415,13 @@ def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budge
     """The same search, its loop in `planner.compiled_search` (see there for what departs)."""
     search = compiled_search.CompiledSearch(problem.robot, problem.human, problem.space, problem.model,
                                             tables.expected, tables.humans, max_cost, tables.gen)
+    # The first call in a process loads the compiled loop from numba's cache (or compiles it after
+    # an install): seconds that are no search work, so they extend the deadline instead of using it.
+    loaded = time.perf_counter()
+    search.load()
+    if deadline is not None:
+        deadline += time.perf_counter() - loaded
+        tables.humans.deadline = deadline
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
     best_score = -math.inf
@@ -450,119 +459,125 @@ def _prefix_of(node: _Node) -> tuple[list[int], list[tuple[int, int]]]:
     depth = node[DEPTH]
     mids = [0] * depth
     steps = []
+    append = steps.append
+    parent, mid, step = PARENT, MID, STEP  # locals: this loop runs once per prefix step
     n = node
     i = depth
     while i:
         i -= 1
-        _, _, _, _, _, _, _, mids[i], step = n
-        steps.append(step)
-        n = n[PARENT]
+        mids[i] = n[mid]
+        append(n[step])
+        n = n[parent]
     return mids, steps
 
 
-def _push_children(tables: _Tables, node: _Node, succ: list[tuple], mids: list[int],
-                   steps: list[tuple[int, int]], max_cost: int, open_list: list[int],
-                   store: list[_Node | None], observe: Observer | None) -> None:
-    """Generate the children of `node` within the bound that do not revisit a prefix state, and
-    push each with h = Exp(dA, dC, dS) against its state's M_H path (see the module docstring).
+def _child_pusher(tables: _Tables, max_cost: int, open_list: list[int], store: list[_Node | None],
+                  observe: Observer | None) -> Callable[[_Node, list[tuple], list[int], list[tuple[int, int]]], None]:
+    """`push(node, successors, mids, steps)`: generate the children of `node` within the bound
+    that do not revisit a prefix state, and push each with h = Exp(dA, dC, dS) against its
+    state's M_H path (see the module docstring).
 
-    Written flat with every table in a local name: it runs once per generated node, and
-    attribute lookups and calls are most of what Python costs. Every float is computed as
-    `planner.distances` computes it (`1 - inter / union`, dS summed in step order)."""
-    space, scorer = tables.space, tables.scorer
+    Every table is bound here once, as a closure variable: `push` runs once per expanded node
+    and its loop once per generated node, where attribute lookups and calls are most of what
+    Python costs. Every float is computed as `planner.distances` computes it (`1 - inter /
+    union`, dS summed in step order)."""
+    space, scorer, robot = tables.space, tables.scorer, tables.robot
     link_bits, link_bit = space.link_bits, space.link_bit
     pair_cache, pair_distance = space.pair_cache, space.pair_distance
-    score_cache, rank_cache = scorer.cache, scorer.ranks
+    score_cache, rank_cache, fill = scorer.cache, scorer.ranks, scorer.fill
     cells = scorer.bounds is not None
     b0, b1, b2 = scorer.bounds if cells else ((), (), ())
     unreachable_key = tables.unreachable_key
     producer_shift, atom_shift = LINK_PRODUCER_SHIFT, LINK_ATOM_SHIFT
     push_node = store.append
-    _, _, _, g, depth, abits, lbits, _, _ = node
     root_mid = tables.root_mid
-    length = depth + 1
-    pending: list[tuple[tuple, int]] = []
-    misses_k: list[tuple] = []
-    misses_x: list[tuple[float, float, float]] = []
-    for a, child, cost, abit, cid, pre, slinks, cmid, hs, info in succ:
-        cg = g + cost
-        if cg > max_cost or cmid == root_mid or cmid in mids:
-            continue
-        ab = abits | abit
-        # links of the new step: each fluent precondition from its latest producer, else init
-        lb = lbits | slinks
-        rem = pre
-        if rem:
-            for pcid, add in steps:
-                hit = rem & add
-                if hit:
-                    rem ^= hit
-                    while hit:
-                        low = hit & -hit
-                        hit ^= low
-                        key = (pcid << producer_shift) | ((low.bit_length() - 1) << atom_shift) | cid
-                        bit = link_bits.get(key)
-                        lb |= bit if bit is not None else link_bit(key)
-                    if not rem:
-                        break
-            while rem:
-                low = rem & -rem
-                rem ^= low
-                key = ((low.bit_length() - 1) << atom_shift) | cid  # producer INIT = 0
-                bit = link_bits.get(key)
-                lb |= bit if bit is not None else link_bit(key)
-        if hs is None:
-            da = dc = ds = 1.0  # UNREACHABLE_FEATURES
-            k = unreachable_key
-        else:
-            ha = hs.actions
-            inter = (ab & ha).bit_count()
-            da = 1.0 - inter / (ab.bit_count() + ha.bit_count() - inter)
-            hl = hs.links
-            if lb or hl:
-                inter = (lb & hl).bit_count()
-                dc = 1.0 - inter / (lb.bit_count() + hl.bit_count() - inter)
+
+    def push(node: _Node, succ: list[tuple], mids: list[int], steps: list[tuple[int, int]]) -> None:
+        _, _, _, g, depth, abits, lbits, _, _ = node
+        length = depth + 1
+        pending: list[tuple[tuple, int]] = []
+        misses_k: list[tuple] = []
+        misses_x: list[tuple[float, float, float]] = []
+        for a, child, cost, abit, cid, pre, slinks, cmid, hs, info in succ:
+            cg = g + cost
+            if cg > max_cost or cmid == root_mid or cmid in mids:
+                continue
+            ab = abits | abit
+            # links of the new step: each fluent precondition from its latest producer, else init
+            lb = lbits | slinks
+            rem = pre
+            if rem:
+                for pcid, add in steps:
+                    hit = rem & add
+                    if hit:
+                        rem ^= hit
+                        while hit:
+                            low = hit & -hit
+                            hit ^= low
+                            key = (pcid << producer_shift) | ((low.bit_length() - 1) << atom_shift) | cid
+                            bit = link_bits.get(key)
+                            lb |= bit if bit is not None else link_bit(key)
+                        if not rem:
+                            break
+                while rem:
+                    low = rem & -rem
+                    rem ^= low
+                    key = ((low.bit_length() - 1) << atom_shift) | cid  # producer INIT = 0
+                    bit = link_bits.get(key)
+                    lb |= bit if bit is not None else link_bit(key)
+            if hs is None:
+                da = dc = ds = 1.0  # UNREACHABLE_FEATURES
+                k = unreachable_key
             else:
-                dc = 0.0
-            hstates = hs.states
-            m = len(hstates)
-            if length >= m:
-                total = float(length - m)
-                short = m
-                n_long = length
+                ha = hs.actions
+                inter = (ab & ha).bit_count()
+                da = 1.0 - inter / (ab.bit_count() + ha.bit_count() - inter)
+                hl = hs.links
+                if lb or hl:
+                    inter = (lb & hl).bit_count()
+                    dc = 1.0 - inter / (lb.bit_count() + hl.bit_count() - inter)
+                else:
+                    dc = 0.0
+                hstates = hs.states
+                m = len(hstates)
+                if length >= m:
+                    total = float(length - m)
+                    short = m
+                    n_long = length
+                else:
+                    total = float(m - length)
+                    short = length
+                    n_long = m
+                for j in range(short if short < depth else depth):  # noqa: FURB136 (no call per child)
+                    tj = hstates[j]
+                    d = pair_cache.get((mids[j] << 32) | tj)  # FeatureSpace.pair_distance's key
+                    if d is None:
+                        d = pair_distance(mids[j], tj)
+                    total += d
+                if short > depth:  # the child's own state s_{k+1} against t_{k+1}
+                    total += pair_distance(cmid, hstates[depth])
+                ds = total / n_long
+                # the cell (see _Scorer.key), inline: this runs once per generated node
+                k = (bisect_left(b0, da), bisect_left(b1, dc), bisect_left(b2, ds)) if cells else (da, dc, ds)
+            order = len(store)
+            child_node = (node, a, child, cg, length, ab, lb, cmid, info)
+            push_node(child_node)
+            rank = rank_cache.get(k)
+            if rank is None:  # scored after the loop, in one batch; its place in the tie order is now
+                misses_k.append(k)
+                misses_x.append((da, dc, ds))
+                pending.append((k, order))
             else:
-                total = float(m - length)
-                short = length
-                n_long = m
-            for j in range(short if short < depth else depth):  # noqa: FURB136 (no call per child)
-                tj = hstates[j]
-                d = pair_cache.get((mids[j] << 32) | tj)  # FeatureSpace.pair_distance's key
-                if d is None:
-                    d = pair_distance(mids[j], tj)
-                total += d
-            if short > depth:  # the child's own state s_{k+1} against t_{k+1}
-                total += pair_distance(cmid, hstates[depth])
-            ds = total / n_long
-            # the cell (see _Scorer.key), inline: this runs once per generated node
-            k = (bisect_left(b0, da), bisect_left(b1, dc), bisect_left(b2, ds)) if cells else (da, dc, ds)
-        order = len(store)
-        child_node = (node, a, child, cg, length, ab, lb, cmid, info)
-        push_node(child_node)
-        rank = rank_cache.get(k)
-        if rank is None:  # scored after the loop, in one batch; its place in the tie order is now
-            misses_k.append(k)
-            misses_x.append((da, dc, ds))
-            pending.append((k, order))
-        else:
-            if observe is not None:
-                observe(_steps_of(tables.robot, child_node), (da, dc, ds), score_cache[k])
-            heappush(open_list, rank | order)
-    if misses_k:
-        scorer.fill(misses_k, misses_x)
-        for (k, order), x in zip(pending, misses_x):
-            if observe is not None:
-                observe(_steps_of(tables.robot, store[order]), x, score_cache[k])  # type: ignore[arg-type]
-            heappush(open_list, rank_cache[k] | order)
+                if observe is not None:
+                    observe(_steps_of(robot, child_node), (da, dc, ds), score_cache[k])
+                heappush(open_list, rank | order)
+        if misses_k:
+            fill(misses_k, misses_x)
+            for (k, order), x in zip(pending, misses_x):
+                if observe is not None:
+                    observe(_steps_of(robot, store[order]), x, score_cache[k])  # type: ignore[arg-type]
+                heappush(open_list, rank_cache[k] | order)
+    return push
 
 
 def _result(problem: SearchInput, tables: _Tables, status: Status, candidates: list[Candidate],
