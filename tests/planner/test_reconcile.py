@@ -15,12 +15,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.ensemble import RandomForestRegressor
 from sklearn.linear_model import Ridge
+from sklearn.tree import DecisionTreeRegressor
 
 from planner.compiled_model import compile_model
 from planner.distances import Vocabulary, distances, features, trace
 from planner.errors import PlannerError
 from planner.incremental import HumanPaths
-from planner.reconcile import UNREACHABLE_FEATURES, Budget, SearchInput, expected_plans, reconcile
+from planner.reconcile import (
+    UNREACHABLE_FEATURES,
+    Candidate,
+    ReconcileBudget,
+    ReconcileResult,
+    SearchInput,
+    expected_plans,
+    reconcile,
+)
 from planner.task import Task
 from planner.validate import validate
 
@@ -33,6 +42,12 @@ def _forest() -> RandomForestRegressor:
     X = rng.random((300, 3))
     y = np.clip(1.0 - 0.5 * X[:, 0] - 0.3 * X[:, 1] - 0.4 * X[:, 2] + rng.normal(0, 0.05, 300), 0, 1)
     return RandomForestRegressor(n_estimators=30, max_depth=7, random_state=0).fit(X, y)
+
+
+def _tree() -> DecisionTreeRegressor:
+    rng = np.random.default_rng(2)
+    X = rng.random((200, 3))
+    return DecisionTreeRegressor(max_depth=6, random_state=0).fit(X, 1.0 - X.mean(axis=1))
 
 
 def _ridge() -> Ridge:
@@ -88,7 +103,7 @@ def optimal_costs(task: Task) -> dict[int, int]:
 @pytest.mark.parametrize("size,max_cost", [((3, 2), 7), ((3, 3), 8), ((2, 2), 9)])
 def test_unbudgeted_search_finds_exactly_every_loopless_plan_within_the_bound(size, max_cost) -> None:
     robot, human = grid_tasks(*size, beacon_goal=True)
-    result = reconcile(_input(robot, human, _forest()), max_cost=max_cost, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _forest()), max_cost=max_cost, budget=ReconcileBudget.unlimited())
     found = [c.plan for c in result.candidates]
     assert result.status == "complete"
     assert len(found) == len(set(found))
@@ -127,7 +142,7 @@ def _symk_plans(domain: str, problem: str, max_cost: int) -> set[tuple[str, ...]
 def test_the_plan_set_equals_symk_cost_bounded_loopless_enumeration() -> None:
     problem = grid_problem(3, 3, beacon_goal=True)
     robot, human = grid_tasks(3, 3, beacon_goal=True)
-    result = reconcile(_input(robot, human, _forest()), max_cost=8, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _forest()), max_cost=8, budget=ReconcileBudget.unlimited())
     ours = {c.plan for c in result.candidates}
     assert len(ours) > 100
     assert ours == _symk_plans(ROBOT, problem, 8)
@@ -142,7 +157,7 @@ def test_heuristic_is_exp_of_the_distances_to_a_cost_optimal_human_prefix() -> N
     mask = robot.fluent_mask | human.fluent_mask
     vocabulary = Vocabulary()
     seen: list[tuple] = []
-    reconcile(inp, max_cost=7, budget=Budget.unlimited(), observe=lambda p, x, h: seen.append((p, x, h)))
+    reconcile(inp, max_cost=7, budget=ReconcileBudget.unlimited(), observe=lambda p, x, h: seen.append((p, x, h)))
     assert len(seen) > 200
     unreachable = 0
     for prefix, x, h in seen:
@@ -166,7 +181,7 @@ def test_unreachable_states_get_exp_of_the_maximal_distances() -> None:
     robot, human = grid_tasks(3, 2)
     estimator = _ridge()
     seen: list[tuple] = []
-    reconcile(_input(robot, human, estimator), max_cost=4, budget=Budget.unlimited(),
+    reconcile(_input(robot, human, estimator), max_cost=4, budget=ReconcileBudget.unlimited(),
               observe=lambda p, x, h: seen.append((p, x, h)))
     island = [(p, x, h) for p, x, h in seen if p and p[-1] == "hop c0-0 island"]
     assert island
@@ -180,7 +195,7 @@ def test_candidates_are_scored_against_the_expected_plans(make) -> None:
     robot, human = grid_tasks(3, 3, beacon_goal=True)
     estimator = make()
     inp = _input(robot, human, estimator)
-    result = reconcile(inp, max_cost=8, budget=Budget.unlimited())
+    result = reconcile(inp, max_cost=8, budget=ReconcileBudget.unlimited())
     assert result.candidates
     for c in result.candidates:
         f = features(robot, human, c.plan, inp.expected_plans)
@@ -192,7 +207,7 @@ def test_candidates_are_scored_against_the_expected_plans(make) -> None:
 def test_ranked_best_first_and_streamed_scores_strictly_increase() -> None:
     robot, human = grid_tasks(3, 3, beacon_goal=True)
     streamed = []
-    result = reconcile(_input(robot, human, _forest()), max_cost=9, budget=Budget.unlimited(),
+    result = reconcile(_input(robot, human, _forest()), max_cost=9, budget=ReconcileBudget.unlimited(),
                        on_improvement=streamed.append)
     keys = [(-c.score, c.cost) for c in result.candidates]
     assert keys == sorted(keys)
@@ -210,23 +225,23 @@ def test_ranked_best_first_and_streamed_scores_strictly_increase() -> None:
 def test_budgets_stop_cleanly_with_what_was_found() -> None:
     robot, human = grid_tasks(3, 3, beacon_goal=True)
     inp = _input(robot, human, _forest())
-    full = reconcile(inp, max_cost=9, budget=Budget.unlimited())
+    full = reconcile(inp, max_cost=9, budget=ReconcileBudget.unlimited())
     assert full.nodes > 500
-    by_nodes = reconcile(inp, max_cost=9, budget=Budget(max_nodes=300, time_limit=None, max_solutions=None))
+    by_nodes = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=300, time_limit=None, max_solutions=None))
     assert by_nodes.status == "node_limit" and by_nodes.nodes == 300
     # deterministic: the cut search found exactly what the full one had found by node 300
     assert {c.plan for c in by_nodes.candidates} == {c.plan for c in full.candidates if c.nodes <= 300}
-    by_solutions = reconcile(inp, max_cost=9, budget=Budget(max_nodes=None, time_limit=None, max_solutions=5))
+    by_solutions = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=None, max_solutions=5))
     assert by_solutions.status == "solution_limit" and len(by_solutions.candidates) == 5
-    by_time = reconcile(inp, max_cost=9, budget=Budget(max_nodes=None, time_limit=0.0, max_solutions=None))
+    by_time = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=0.0, max_solutions=None))
     assert by_time.status == "time_limit" and by_time.nodes < full.nodes
 
 
 def test_default_budget_is_finite_and_bad_budgets_are_refused() -> None:
-    b = Budget()
+    b = ReconcileBudget()
     assert b.max_nodes is not None and b.time_limit is not None and b.max_solutions is not None
     with pytest.raises(PlannerError, match="max_nodes"):
-        Budget(max_nodes=-1)
+        ReconcileBudget(max_nodes=-1)
     robot, human = grid_tasks(2, 2)
     with pytest.raises(PlannerError, match="max_cost"):
         reconcile(_input(robot, human, _ridge()), max_cost=-1)
@@ -234,14 +249,14 @@ def test_default_budget_is_finite_and_bad_budgets_are_refused() -> None:
 
 def test_bound_below_every_plan_finds_nothing_and_says_complete() -> None:
     robot, human = grid_tasks(3, 2)
-    result = reconcile(_input(robot, human, _ridge()), max_cost=2, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _ridge()), max_cost=2, budget=ReconcileBudget.unlimited())
     assert result.status == "complete" and result.candidates == () and result.best is None
 
 
 def test_a_goal_node_is_still_expanded() -> None:
     """With the beacon free to toggle at the goal, plans extend other plans."""
     robot, human = grid_tasks(2, 1)
-    result = reconcile(_input(robot, human, _ridge()), max_cost=3, budget=Budget.unlimited())
+    result = reconcile(_input(robot, human, _ridge()), max_cost=3, budget=ReconcileBudget.unlimited())
     plans = {c.plan for c in result.candidates}
     assert ("move c0-0 c1-0",) in plans
     assert ("move c0-0 c1-0", "beacon-on") in plans
@@ -294,7 +309,7 @@ def test_most_explicable_plan_differs_from_the_optimal_one_where_that_is_not_exp
         optimal = score_plan(inp, fd.plan)
         runnable = [validate(robot, e).cost for e in plans if validate(robot, e).valid]
         bound = max([fd.cost + 3] + ([min(runnable)] if runnable else []))
-        result = reconcile(inp, max_cost=bound, budget=Budget(max_nodes=300_000, time_limit=60, max_solutions=None))
+        result = reconcile(inp, max_cost=bound, budget=ReconcileBudget(max_nodes=300_000, time_limit=60, max_solutions=None))
         best = result.best
         assert best is not None, problem.name
         assert best.score >= optimal.score, problem.name
@@ -312,7 +327,7 @@ def test_the_collector_thresholds_are_restored_after_a_search() -> None:
     robot, human = grid_tasks(2, 2)
     inp = _input(robot, human, _ridge())
     seen = []
-    reconcile(inp, max_cost=4, budget=Budget.unlimited(), observe=lambda *a: seen.append(gc.get_threshold()))
+    reconcile(inp, max_cost=4, budget=ReconcileBudget.unlimited(), observe=lambda *a: seen.append(gc.get_threshold()))
     assert seen and seen[0][0] >= 100_000
     assert gc.get_threshold() == before
 
@@ -320,19 +335,97 @@ def test_the_collector_thresholds_are_restored_after_a_search() -> None:
         raise RuntimeError("callback failed")
 
     with pytest.raises(RuntimeError):
-        reconcile(inp, max_cost=4, budget=Budget.unlimited(), on_improvement=boom)
+        reconcile(inp, max_cost=4, budget=ReconcileBudget.unlimited(), on_improvement=boom)
     assert gc.get_threshold() == before
 
 
 @settings(max_examples=25, deadline=None)
 @given(width=st.integers(1, 3), height=st.integers(1, 3), bound=st.integers(0, 8), beacon=st.booleans(),
-       island=st.booleans())
+       island=st.booleans(), forest=st.booleans())
 def test_exhaustive_search_equals_brute_force_on_random_grids(width: int, height: int, bound: int,
-                                                              beacon: bool, island: bool) -> None:
+                                                              beacon: bool, island: bool, forest: bool) -> None:
+    """Both loops: a forest runs the compiled one, Ridge the Python one."""
     robot, human = grid_tasks(width, height, beacon_goal=beacon, island=island)
     streamed: list = []
-    result = reconcile(_input(robot, human, _ridge()), max_cost=bound, budget=Budget.unlimited(),
-                       on_improvement=streamed.append)
+    result = reconcile(_input(robot, human, _forest() if forest else _ridge()), max_cost=bound,
+                       budget=ReconcileBudget.unlimited(), on_improvement=streamed.append)
     assert result.status == "complete"
     assert sorted(c.plan for c in result.candidates) == sorted(brute_force_plans(robot, bound))
     assert all(a.score < b.score for a, b in zip(streamed, streamed[1:]))
+
+
+# ------------------------------------------------------- the compiled loop against the Python loop
+
+def _outcome(result: ReconcileResult) -> tuple:
+    """Everything a search reports except its timings."""
+    def key(c: Candidate) -> tuple:
+        return (c.plan, c.cost, c.score, c.distances, c.expected_index, c.nodes)
+    return (result.status, result.nodes, result.generated, [key(c) for c in result.candidates],
+            [key(c) for c in result.improvements], result.expected_count)
+
+
+def _both(inp: SearchInput, max_cost: int, budget: ReconcileBudget) -> tuple[ReconcileResult, ReconcileResult]:
+    compiled = reconcile(inp, max_cost=max_cost, budget=budget)
+    python = reconcile(inp, max_cost=max_cost, budget=budget, engine="python")
+    return compiled, python
+
+
+def test_tree_models_take_the_compiled_loop_and_others_the_python_loop() -> None:
+    from planner.compiled_search import supports
+
+    assert supports(compile_model(_forest())) and supports(compile_model(_tree()))
+    assert not supports(compile_model(_ridge()))
+    robot, human = grid_tasks(2, 2)
+    with pytest.raises(PlannerError, match="engine"):
+        reconcile(_input(robot, human, _forest()), max_cost=3, engine="fast")  # type: ignore[arg-type]
+
+
+@settings(max_examples=20, deadline=None)
+@given(width=st.integers(1, 4), height=st.integers(1, 3), bound=st.integers(0, 9), beacon=st.booleans(),
+       island=st.booleans(), tree=st.booleans(), max_nodes=st.sampled_from([None, 1, 7, 300]),
+       max_solutions=st.sampled_from([None, 1, 4, 50]))
+def test_the_compiled_loop_reports_exactly_what_the_python_loop_reports(
+        width: int, height: int, bound: int, beacon: bool, island: bool, tree: bool, max_nodes: int | None,
+        max_solutions: int | None) -> None:
+    """Same candidates, scores, features, expected plans, node counts and budget cuts, bit for bit."""
+    robot, human = grid_tasks(width, height, beacon_goal=beacon, island=island)
+    inp = _input(robot, human, _tree() if tree else _forest())
+    budget = ReconcileBudget(max_nodes=max_nodes, time_limit=None, max_solutions=max_solutions)
+    compiled, python = _both(inp, bound, budget)
+    assert _outcome(compiled) == _outcome(python)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("slug", ["car", "delivery"])
+def test_the_compiled_loop_equals_the_python_loop_on_every_study_test_problem(slug: str) -> None:
+    """The studies' own domains (the car's action mapping, negative preconditions, statics), with
+    a forest as `train` keeps it, at the must-show bound (optimal + 3, or the cheapest expected
+    plan M_R runs), cut at a node budget that leaves the larger searches partway."""
+    from planner.grounding import ground_pair
+    from planner.search import optimal_plan
+    from planner.study import load_study, reference_human
+
+    study = load_study(STUDIES / slug)
+    human, _ = reference_human(study)
+    mapping = study.mapping.for_human(human)
+    model = compile_model(_forest())
+    for problem in (p for p in study.problems if p.split == "test"):
+        robot_task, human_task = ground_pair(study.robot, human, problem.problem)
+        plans, complete = expected_plans(human_task)
+        inp = SearchInput(robot_task, human_task, model, plans, mapping, complete)
+        runnable = [validate(robot_task, e).cost for e in plans if validate(robot_task, e).valid]
+        bound = max([(optimal_plan(robot_task).cost or 0) + 3] + ([min(runnable)] if runnable else []))
+        compiled, python = _both(inp, bound, ReconcileBudget(max_nodes=4000, time_limit=None, max_solutions=None))
+        assert compiled.candidates, problem.name
+        assert _outcome(compiled) == _outcome(python), problem.name
+
+
+def test_a_time_limit_stops_the_compiled_loop_cleanly() -> None:
+    robot, human = grid_tasks(3, 3, beacon_goal=True)
+    inp = _input(robot, human, _forest())
+    stopped = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=0.0, max_solutions=None))
+    assert stopped.status == "time_limit" and stopped.nodes == 0 and stopped.candidates == ()
+    streamed: list = []
+    none = reconcile(inp, max_cost=9, budget=ReconcileBudget(max_nodes=None, time_limit=None, max_solutions=0),
+                     on_improvement=streamed.append)
+    assert none.status == "solution_limit" and none.nodes == 0 and streamed == []
