@@ -20,6 +20,7 @@ from sqlalchemy import (
     ForeignKey,
     Index,
     Integer,
+    LargeBinary,
     MetaData,
     SmallInteger,
     String,
@@ -396,3 +397,115 @@ from sqlalchemy import event  # noqa: E402
 
 event.listen(HumanModelVersion, "before_update", _immutable)
 event.listen(HumanModelVersion, "before_delete", _immutable)
+
+
+# ------------------------------------------------------------------ jobs (issue 11: the loop)
+
+JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
+#: Statuses after which a job or task never changes again.
+JOB_FINISHED = ("succeeded", "failed", "cancelled")
+
+
+class Job(Base):
+    """Long work (retraining, generation, ...) tracked as a row: what the dashboard and CLI show.
+
+    A job is split into tasks (`JobTask`, one per test problem for generation) so that several
+    workers share it; its `progress` is the mean of its tasks'. `backend` says who runs the
+    tasks: `worker` (the SQLite worker process the server starts), `procrastinate` (PostgreSQL
+    queue workers, `explicable worker`) or `foreground` (a CLI process, with a terminal bar).
+    `result` holds what the job produced, partial when it was cancelled or a task failed.
+    """
+
+    __tablename__ = "jobs"
+    __table_args__ = (
+        CheckConstraint("status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')", name="status"),
+        CheckConstraint("backend IN ('worker', 'procrastinate', 'foreground')", name="backend"),
+        Index("ix_jobs_status", "status"),
+        Index("ix_jobs_study_kind", "study_id", "kind"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    kind: Mapped[str] = mapped_column(String(40))
+    study_id: Mapped[int | None] = mapped_column(ForeignKey("studies.id", ondelete="RESTRICT"))
+    parameters: Mapped[dict[str, Any]]
+    status: Mapped[str] = mapped_column(String(12), default="queued")
+    backend: Mapped[str] = mapped_column(String(20))
+    progress: Mapped[float] = mapped_column(default=0.0)
+    progress_text: Mapped[str] = mapped_column(String(500), default="")
+    log: Mapped[str] = mapped_column(Text, default="")
+    result: Mapped[dict[str, Any] | None]
+    error: Mapped[str | None] = mapped_column(Text)
+    started_by: Mapped[str | None] = mapped_column(String(200))
+    cancel_requested: Mapped[bool] = mapped_column(default=False)
+    # The job this one repeats (a rerun after a failure or a cancel).
+    rerun_of: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="RESTRICT"))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
+
+    tasks: Mapped[list[JobTask]] = relationship(back_populates="job", order_by="JobTask.position")
+
+
+class JobTask(Base):
+    """One unit of a job that one worker runs (`key`: e.g. the test problem's name).
+
+    `worker` is `host:pid` of the process that claimed it; with `heartbeat_at` it tells a task
+    whose process died (server killed, machine lost) from one that is still running.
+    """
+
+    __tablename__ = "job_tasks"
+    __table_args__ = (
+        UniqueConstraint("job_id", "key"),
+        CheckConstraint("status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')", name="status"),
+        Index("ix_job_tasks_status", "status"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="RESTRICT"))
+    key: Mapped[str] = mapped_column(String(200))
+    position: Mapped[int]
+    status: Mapped[str] = mapped_column(String(12), default="queued")
+    progress: Mapped[float] = mapped_column(default=0.0)
+    progress_text: Mapped[str] = mapped_column(String(500), default="")
+    worker: Mapped[str | None] = mapped_column(String(200))
+    result: Mapped[dict[str, Any] | None]
+    error: Mapped[str | None] = mapped_column(Text)
+    started_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
+    heartbeat_at: Mapped[datetime | None]
+
+    job: Mapped[Job] = relationship(back_populates="tasks")
+
+
+class ModelVersion(Base):
+    """A trained explicability model kept in the database: its signed bytes and what it rests on.
+
+    `model_bytes` and `metadata_json` are exactly the two files `explicable train` writes
+    (model.pkl and metadata.json, signed and verified by `planner.learning`); `report` holds
+    the R^2 table, samples per problem and the predicted-vs-observed pairs the page plots.
+    `human_version` names the human-model version the features were computed against (None: the
+    study's base human.pddl). Generation uses the most recently approved version.
+    """
+
+    __tablename__ = "model_versions"
+    __table_args__ = (
+        UniqueConstraint("study_id", "number"),
+        CheckConstraint("phase IN ('train', 'test')", name="phase"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="RESTRICT"))
+    number: Mapped[int]
+    algorithm: Mapped[str] = mapped_column(String(40))
+    phase: Mapped[str] = mapped_column(String(10))
+    human_version: Mapped[int | None]
+    human_model_hash: Mapped[str] = mapped_column(String(64))
+    training_set_hash: Mapped[str] = mapped_column(String(64))
+    samples: Mapped[int]
+    model_bytes: Mapped[bytes] = mapped_column(LargeBinary)
+    metadata_json: Mapped[str] = mapped_column(Text)
+    report: Mapped[dict[str, Any]]
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="RESTRICT"))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    approved_at: Mapped[datetime | None]
+    approved_by: Mapped[str | None] = mapped_column(String(200))

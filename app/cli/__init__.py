@@ -52,3 +52,4 @@ from app.cli import serve as _serve  # noqa: E402,F401
 from app.cli import planning as _planning  # noqa: E402,F401
 from app.cli import search as _search  # noqa: E402,F401
 from app.cli import learning as _learning  # noqa: E402,F401
+from app.cli import loop as _loop  # noqa: E402,F401

@@ -23,9 +23,14 @@ if TYPE_CHECKING:
 def serve(
     host: Annotated[str | None, typer.Option(help="Address to listen on (default HOST, 127.0.0.1).")] = None,
     port: Annotated[int | None, typer.Option(help="Port (default PORT, 8000).")] = None,
+    worker: Annotated[bool, typer.Option(
+        "--worker/--no-worker", help="On SQLite, run jobs in a worker process beside the server.")] = True,
     json_output: JsonOption = False,
 ) -> None:
-    """Serve the study platform (the database must be migrated: `explicable db upgrade`)."""
+    """Serve the study platform (the database must be migrated: `explicable db upgrade`).
+
+    On SQLite a job worker process runs beside the server (retraining and generation never run
+    in the web process); on PostgreSQL jobs go to `explicable worker` processes."""
     import uvicorn
 
     from app.main import create_app
@@ -44,7 +49,10 @@ def serve(
         print_json({"url": f"http://{host}:{port}/", "database": redact(settings.database_url)})
     else:
         typer.echo(f"Explicable on http://{host}:{port}/ (database {redact(settings.database_url)})")
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", proxy_headers=True)
+    from app.jobs.embedded import embedded_worker
+
+    with embedded_worker(settings, enabled=worker):
+        uvicorn.run(create_app(settings), host=host, port=port, log_level="info", proxy_headers=True)
 
 
 def _hint_first_admin(settings: Settings, console_url: str) -> None:

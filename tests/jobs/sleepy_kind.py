@@ -1,0 +1,43 @@
+"""A job kind for the job-machinery tests: each task counts `steps` ticks of `tick` seconds.
+
+Registered in worker subprocesses through EXPLICABLE_JOB_MODULES=sleepy_kind (tests/jobs on PYTHONPATH); its
+result says which worker ran the task and how far it got (so a cancel's partial result shows).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+from app.jobs.context import JobCancelled, TaskContext
+from app.jobs.registry import JobKind, register
+
+
+def _split(_session: Any, parameters: dict[str, Any]) -> list[str]:
+    return list(parameters["keys"])
+
+
+def _run(ctx: TaskContext, parameters: dict[str, Any], key: str) -> dict[str, Any]:
+    steps, tick = int(parameters.get("steps", 10)), float(parameters.get("tick", 0.05))
+    if key in parameters.get("fail", ()):
+        raise ValueError(f"task {key} was told to fail")
+    done = 0
+    try:
+        with ctx.interruptible():
+            for done in range(1, steps + 1):
+                deadline = time.monotonic() + tick
+                while time.monotonic() < deadline:  # busy: an async exception lands between bytecodes
+                    pass
+                ctx.progress(done / steps, f"tick {done} of {steps}")
+    except JobCancelled:
+        return {"key": key, "worker": ctx.worker, "done": done - 1, "cancelled": True}
+    return {"key": key, "worker": ctx.worker, "done": done}
+
+
+def _conclude(_factory: Any, _parameters: dict[str, Any], results: Mapping[str, dict[str, Any]],
+              outcome: str) -> dict[str, Any]:
+    return {"outcome": outcome, "tasks": dict(results)}
+
+
+SLEEPY = register(JobKind("test-sleep", "Test ticks", _split, _run, _conclude))
