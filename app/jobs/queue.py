@@ -140,7 +140,7 @@ def _fail_running(database_url: str, reason: str) -> None:
     from sqlalchemy import update
 
     from app.db import run_write
-    from app.jobs.runner import conclude_if_done, worker_name
+    from app.jobs.runner import abandon_queued, conclude_if_done, worker_name
     from app.models import JobTask, utcnow
 
     factory = _session_factory(database_url)
@@ -151,4 +151,6 @@ def _fail_running(database_url: str, reason: str) -> None:
                 update(JobTask).where(JobTask.worker == me, JobTask.status == "running")
                 .values(status="failed", error=reason, finished_at=utcnow()).returning(JobTask.job_id))])
     for job_id in set(jobs):
+        with factory() as session:
+            run_write(session, lambda s, job_id=job_id: abandon_queued(s, job_id, reason))
         conclude_if_done(factory, job_id)

@@ -16,7 +16,7 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import run_write
-from app.jobs.runner import conclude_if_done
+from app.jobs.runner import abandon_queued, conclude_if_done
 from app.models import Job, JobTask, utcnow
 
 #: Seconds without a heartbeat after which a task on another host counts as dead.
@@ -66,6 +66,7 @@ def recover(session_factory: sessionmaker[Session], *, stale_after: float = STAL
             for task_id, (job_id, reason) in dead.items():
                 session.execute(update(JobTask).where(JobTask.id == task_id, JobTask.status == "running")
                                 .values(status="failed", error=f"{reason}", finished_at=now))
+                abandon_queued(session, job_id, reason)
                 session.execute(update(Job).where(Job.id == job_id).values(
                     log=Job.log + f"{now:%H:%M:%S} task {task_id} declared dead: {reason}\n"))
 

@@ -237,6 +237,13 @@ def _errors(failed: list[JobTask]) -> str | None:
     return "; ".join(f"{', '.join(keys)}: {message}" for message, keys in by_message.items()) or None
 
 
+def abandon_queued(session: Session, job_id: int, reason: str) -> None:
+    """Drop the queued tasks of a job one of whose processes died (inside a write): the job is
+    failed now, with the reason, rather than finishing later on another worker's luck."""
+    session.execute(update(JobTask).where(JobTask.job_id == job_id, JobTask.status == "queued")
+                    .values(status="cancelled", error=f"not run: {reason}", finished_at=utcnow()))
+
+
 def claim_all(session_factory: sessionmaker[Session], job_id: int, *, worker: str) -> list[TaskRef]:
     """Take every queued task of a job at once (the foreground run: one process does them all)."""
     def work(session: Session) -> list[TaskRef]:

@@ -25,7 +25,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import make_engine, make_session_factory, run_write
 from app.jobs.recovery import recover
-from app.jobs.runner import conclude_if_done, execute_task, next_queued, worker_name
+from app.jobs.runner import abandon_queued, conclude_if_done, execute_task, next_queued, worker_name
 from app.models import JobTask, utcnow
 
 IDLE_SECONDS = 0.5
@@ -52,6 +52,7 @@ def fail_current(session_factory: sessionmaker[Session], current: _Current, work
         session.execute(update(JobTask).where(JobTask.id == task_id, JobTask.status == "running",
                                               JobTask.worker == worker)
                         .values(status="failed", error=reason, finished_at=utcnow()))
+        abandon_queued(session, job_id, reason)
 
     try:
         with session_factory() as session:
