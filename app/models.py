@@ -509,3 +509,24 @@ class ModelVersion(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     approved_at: Mapped[datetime | None]
     approved_by: Mapped[str | None] = mapped_column(String(200))
+
+
+class Publication(Base):
+    """A test phase made from a generation job: which job and model produced which plans.
+
+    `plans` maps each test problem to the keys of its plans in the study version
+    (`{"explicable": key, "optimal": key}`; one key twice when the pick is the optimal plan, which
+    is then shown once). The latest publication of a study version is its test phase.
+    """
+
+    __tablename__ = "publications"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="RESTRICT"))
+    study_version_id: Mapped[int] = mapped_column(ForeignKey("study_versions.id", ondelete="RESTRICT"))
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="RESTRICT"))
+    model_version: Mapped[int]
+    human_version: Mapped[int | None]
+    plans: Mapped[dict[str, Any]]
+    published_by: Mapped[str | None] = mapped_column(String(200))
+    published_at: Mapped[datetime] = mapped_column(default=utcnow)

@@ -127,6 +127,10 @@ def start_job(session: Session, settings: Settings, *, kind: str, parameters: di
     """Create a job and its tasks and hand them to `backend` (default: the database's)."""
     job_kind = get_kind(kind)
     chosen: Backend = backend or default_backend(settings)
+    if study_id is None and isinstance(parameters.get("study"), str):
+        from app.models import Study
+
+        study_id = session.scalar(select(Study.id).where(Study.slug == parameters["study"]))
 
     def work(s: Session) -> int:
         keys = list(job_kind.split(s, parameters))

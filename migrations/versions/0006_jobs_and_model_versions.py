@@ -1,4 +1,5 @@
-"""Jobs (long work tracked as rows, split into tasks) and model versions (trained models kept signed).
+"""Jobs (long work as rows, split into tasks), model versions (trained models kept signed) and
+publications (the test phase a generation job made).
 
 Revision ID: 0006
 Revises: 0001 (0005 once the console lands)
@@ -98,7 +99,29 @@ def upgrade() -> None:
     )
 
 
+    op.create_table(
+        "publications",
+        sa.Column("id", sa.Integer(), nullable=False),
+        sa.Column("study_id", sa.Integer(), nullable=False),
+        sa.Column("study_version_id", sa.Integer(), nullable=False),
+        sa.Column("job_id", sa.Integer(), nullable=False),
+        sa.Column("model_version", sa.Integer(), nullable=False),
+        sa.Column("human_version", sa.Integer(), nullable=True),
+        sa.Column("plans", sa.JSON(), nullable=False),
+        sa.Column("published_by", sa.String(length=200), nullable=True),
+        sa.Column("published_at", sa.DateTime(timezone=True), nullable=False),
+        sa.ForeignKeyConstraint(["study_id"], ["studies.id"], name=op.f("fk_publications_study_id_studies"),
+                                ondelete="RESTRICT"),
+        sa.ForeignKeyConstraint(["study_version_id"], ["study_versions.id"],
+                                name=op.f("fk_publications_study_version_id_study_versions"), ondelete="RESTRICT"),
+        sa.ForeignKeyConstraint(["job_id"], ["jobs.id"], name=op.f("fk_publications_job_id_jobs"),
+                                ondelete="RESTRICT"),
+        sa.PrimaryKeyConstraint("id", name=op.f("pk_publications")),
+    )
+
+
 def downgrade() -> None:
+    op.drop_table("publications")
     op.drop_table("model_versions")
     op.drop_index("ix_job_tasks_status", table_name="job_tasks")
     op.drop_table("job_tasks")
