@@ -138,6 +138,15 @@ def _watch(session_factory: sessionmaker[Session], ctx: TaskContext, task_id: in
         _write_progress(session_factory, ctx, task_id, progress, lines)
 
 
+def request_cancel(session_factory: sessionmaker[Session], job_id: int) -> None:
+    """Set a job's cancel flag (its watchers stop its running tasks within a poll or two)."""
+    def work(session: Session) -> None:
+        session.execute(update(Job).where(Job.id == job_id).values(cancel_requested=True))
+
+    with session_factory() as session:
+        run_write(session, work)
+
+
 def cancel_requested(session_factory: sessionmaker[Session], job_id: int) -> bool:
     with session_factory() as session:
         return bool(session.scalar(select(Job.cancel_requested).where(Job.id == job_id)))
