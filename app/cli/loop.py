@@ -21,19 +21,18 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from app.cli import cli
+from app.cli.database import database_engine, load_settings
 from app.cli.errors import fail, one_line, print_json
+from app.cli.options import JsonOption
 from app.cli.study import study_app
 
 if TYPE_CHECKING:
     from app.config import Settings
 
-JsonOption = Annotated[bool, typer.Option("--json", help="Machine-readable JSON on stdout.")]
 
 
 def _settings() -> Settings:
-    from app.cli.serve import _settings as settings
-
-    return settings()
+    return load_settings()
 
 
 @cli.command("worker")
@@ -75,15 +74,12 @@ EXIT_FAILED, EXIT_CANCELLED = 1, 130
 
 @contextmanager
 def _database() -> Iterator[tuple[Settings, Any]]:
-    """Settings and a session factory on DATABASE_URL (disposed after)."""
-    from app.db import make_engine, make_session_factory
+    """Settings and a session factory on DATABASE_URL (disposed after; database errors are one line)."""
+    from app.db import make_session_factory
 
     settings = _settings()
-    engine = make_engine(settings)
-    try:
+    with database_engine(settings) as engine:
         yield settings, make_session_factory(engine)
-    finally:
-        engine.dispose()
 
 
 @contextmanager

@@ -3,12 +3,9 @@ session factories on them, and worker subprocesses that know the test kind (`sle
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
-import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -20,10 +17,10 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(REPO / "tests" / "app"))
 
 import sleepy_kind  # noqa: E402,F401  (registers "test-sleep")
+from jobs_support import factory_for  # noqa: E402
 from webtest_support import postgres_available  # noqa: E402
 
 from app.config import Settings  # noqa: E402
-from app.db import make_engine, make_session_factory  # noqa: E402
 from app.migrate import upgrade  # noqa: E402
 
 PG_ADMIN = "host=127.0.0.1 port=5432 user=postgres dbname=test"
@@ -56,40 +53,8 @@ def pg_settings() -> Iterator[Settings]:
             conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
-def factory_for(settings: Settings) -> Iterator[sessionmaker[Session]]:
-    engine = make_engine(settings)
-    try:
-        yield make_session_factory(engine)
-    finally:
-        engine.dispose()
-
-
 @pytest.fixture
 def factory(sqlite_settings: Settings) -> Iterator[sessionmaker[Session]]:
     yield from factory_for(sqlite_settings)
 
 
-def worker_env(settings: Settings, **extra: str) -> dict[str, str]:
-    """The environment of a worker subprocess: the database, and the test kind importable."""
-    path = os.pathsep.join([str(HERE), str(REPO), os.environ.get("PYTHONPATH", "")])
-    return dict(os.environ, DATABASE_URL=settings.database_url, EXPLICABLE_JOB_MODULES="sleepy_kind",
-                PYTHONPATH=path, ENVIRONMENT="test", SECRET_KEY=settings.secret_key, **extra)
-
-
-def wait_for(condition: Callable[[], bool], timeout: float = 30.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
-
-
-def stop_process(process: subprocess.Popen[bytes]) -> None:
-    if process.poll() is None:
-        process.terminate()
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()

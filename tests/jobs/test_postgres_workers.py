@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from conftest import factory_for, stop_process, wait_for, worker_env
+from jobs_support import factory_for, stop_process, wait_for, worker_env
 
 from app.services.jobs import cancel_job, get_job, start_job
 

@@ -8,7 +8,7 @@ import sys
 import threading
 import time
 
-from conftest import stop_process, wait_for, worker_env
+from jobs_support import stop_process, wait_for, worker_env
 from sqlalchemy import update
 from sqlalchemy.orm import Session, sessionmaker
 

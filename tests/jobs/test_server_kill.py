@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import stop_process, wait_for
+from jobs_support import stop_process, wait_for
 from loop_support import import_study, insert_labels, simulated_rows
 
 from app.config import Settings
