@@ -94,6 +94,7 @@ class StudySettings:
     completion_code: str | None = None
     redirect_url: str | None = None
     renderer: str = "generic"   # "car", "delivery" or "generic": which SVG renderer draws plans
+    tolerance: float = 0.01     # generation: scores this close count as equal, the cheaper plan wins
     # [settings.train] / [settings.test] as written: phase -> key -> value (only keys given there).
     phases: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
 
@@ -165,6 +166,10 @@ class Study:
 STUDY_KEYS = {"name", "description", "instructions", "consent", "threshold", "settings", *SPLITS}
 SETTINGS_KEYS = {"plans_per_participant", "participants_per_plan", "lease_minutes", "completion_code",
                  "redirect_url", "renderer", *SPLITS}
+                 "redirect_url", "renderer", "tolerance", *SPLITS}
+QUESTION_KEYS = {"id", "text", "kind", "options", "reference_tally"}
+OPTION_KEYS = {"value", "label", "edits"}
+EDIT_KEYS = {"op", "action", "literal", "cost", "pddl"}
 
 
 def load_study(path: str | Path) -> Study:
@@ -263,6 +268,10 @@ def _settings(table: Any, where: Path) -> StudySettings:
     values["renderer"] = renderer
     values["phases"] = {phase: _phase_table(table[phase], f"{where} [settings.{phase}]")
                         for phase in SPLITS if phase in table}
+    tolerance = table.get("tolerance", defaults.tolerance)
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not 0 <= tolerance < 1:
+        raise StudyError(f"{where} [settings]: 'tolerance' must be a number in [0, 1), got {tolerance!r}")
+    values["tolerance"] = float(tolerance)
     return StudySettings(**values)
 
 

@@ -22,6 +22,7 @@ from app.errors import AppError, NotFound
 from app.models import Assignment, Job, Plan, PlanSlot, Problem, Publication, Study
 from app.services.animation import plan_animation
 from app.services.study_package import load_stored
+from planner.study import phase_settings
 
 
 class PublishError(AppError):
@@ -71,9 +72,7 @@ def publish(session: Session, *, slug: str, job_id: int | None = None, published
     missing = sorted(set(tests) - set(problems))
     if missing:
         raise PublishError(f"generation job {job_id} has no plans for {', '.join(missing)}")
-    settings = stored.settings
-    per_phase = settings.get("test") if isinstance(settings.get("test"), dict) else {}
-    slots = int(per_phase.get("participants_per_plan", settings.get("participants_per_plan", 4)))  # type: ignore[union-attr, arg-type]
+    slots = phase_settings(stored.settings, "test").participants_per_plan
     prepared = []
     for name in sorted(tests):
         entry = problems[name]

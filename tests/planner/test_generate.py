@@ -89,3 +89,20 @@ def test_a_cancel_during_the_search_returns_what_was_streamed(delivery) -> None:
                            settings=GenerateSettings(time_limit=20, fast_downward=False), progress=progress,
                            interruptible=interruptible)
     assert out.status == "cancelled" and out.solutions == 1 and out.pick is not None
+
+
+@pytest.mark.parametrize(("value", "ok"), [("0.05", True), ("1.5", False), ('"high"', False)])
+def test_the_study_setting_tolerance_is_read_and_checked(tmp_path: Path, value: str, ok: bool) -> None:
+    import shutil
+
+    from planner.errors import StudyError
+    from planner.study import load_study
+
+    folder = shutil.copytree(STUDIES / "delivery", tmp_path / "delivery")
+    toml = folder / "study.toml"
+    toml.write_text(toml.read_text().replace("[settings]\n", f"[settings]\ntolerance = {value}\n", 1))
+    if ok:
+        assert load_study(folder).settings.tolerance == 0.05
+    else:
+        with pytest.raises(StudyError, match="'tolerance' must be a number in"):
+            load_study(folder)
