@@ -1,5 +1,6 @@
-"""`explicable study retrain|approve-model|generate|publish|results` and `explicable jobs`, on a
-SQLite database holding the car study and simulated training labels."""
+"""`explicable study retrain|approve-model|generate` and `explicable jobs`, on a SQLite database
+holding the car study and simulated training labels: output, JSON and exit statuses. (The
+whole loop through these commands runs in tests/jobs/test_loop_http.py.)"""
 
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def _invoke(database: str, *args: str) -> tuple[int, str, str]:
     return result.exit_code, result.stdout, result.stderr
 
 
-def test_the_loop_from_the_command_line(database: str, tmp_path: Path) -> None:
+def test_retrain_approve_and_jobs_from_the_command_line(database: str) -> None:
     code, out, err = _invoke(database, "study", "generate", "car")
     assert code == 2 and "no approved model version" in err
 
@@ -53,24 +54,12 @@ def test_the_loop_from_the_command_line(database: str, tmp_path: Path) -> None:
     code, out, _ = _invoke(database, "study", "approve-model", "car", "1")
     assert code == 0 and "approved" in out
 
-    code, out, err = _invoke(database, "study", "generate", "car", "--max-cost", "8", "--time-limit", "5")
-    assert code == 0, err
-    assert "below the explicable cost" in err  # merge-4 and others need more than 8
-    assert "publish its picks" in out
-
-    code, out, _ = _invoke(database, "study", "publish", "car", "--json")
-    assert code == 0, out
-    published = json.loads(out)
-    assert len(published["plans"]) == 13 and published["phase"] == "test"
-
-    code, out, err = _invoke(database, "study", "results", "car", "-o", str(tmp_path / "r"))
-    assert code == 0, err
-    assert "Wilcoxon signed-rank" in out and (tmp_path / "r" / "results.json").is_file()
-    assert json.loads((tmp_path / "r" / "results.json").read_text())["labels"] == 0
+    code, out, err = _invoke(database, "study", "approve-model", "car", "7")
+    assert code == 2 and "no model version 7" in err
 
     code, out, _ = _invoke(database, "jobs", "list", "--json")
     jobs = json.loads(out)
     assert [(j["kind"], j["status"], j["backend"]) for j in jobs] == [
-        ("generate", "succeeded", "foreground"), ("retrain", "succeeded", "foreground")]
+        ("retrain", "succeeded", "foreground")]
     code, _, err = _invoke(database, "jobs", "cancel", str(jobs[0]["id"]))
     assert code == 2 and "already succeeded" in err

@@ -1,0 +1,99 @@
+"""The whole loop on the car study, as a lab runs it: simulated participants label and answer
+through HTTP on a real server (`explicable serve`, its job worker beside it), the researcher's
+steps are the `explicable study ...` commands, and the results equal an independent
+recomputation from the exported labels.
+
+Aggregation into a human-model version is the console's (issue 10); until a study has one the
+jobs use its base human.pddl, which is what this test exercises.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+from scipy import stats
+
+from app.pilot.crowd import run_crowd
+from app.pilot.server import cli, local_server
+from planner.grounding import ground
+from planner.simulated_participants import TrueModel, population
+from planner.study import load_study, reference_human
+from planner.validate import validate
+
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
+
+
+def _json(env: dict[str, str], *args: str) -> dict:  # type: ignore[type-arg]
+    return json.loads(cli(env, *args, "--json"))
+
+
+@pytest.mark.slow
+def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) -> None:
+    study = load_study(STUDIES / "car")
+    truth, _ = reference_human(study)
+    model = TrueModel.of("reference", truth, robot=study.robot, base=study.human, mapping=study.mapping,
+                         questions=study.questionnaire)
+    problems = [p.problem for p in study.problems]
+    with local_server(tmp_path / "server", studies=[STUDIES / "car"]) as server:
+        env = server.env
+        trained = run_crowd(server.url, slug="car", people=population([(model, 1.0)], 20, noise=0.1, seed=0),
+                            problems=problems, pid_prefix="train")
+        assert all(o.stage == "completed" for o in trained)
+
+        retrained = _json(env, "study", "retrain", "car", "--algorithm", "decision_tree")
+        result = retrained["result"]
+        assert retrained["status"] == "succeeded" and result["model_version"] == 1
+        assert result["samples"] == sum(len(o.labels) for o in trained)
+        assert {s["algorithm"] for s in result["scores"]} == {"decision_tree"}
+        cli(env, "study", "approve-model", "car", "1")
+
+        generated = _json(env, "study", "generate", "car", "--time-limit", "20")["result"]["problems"]
+        tests = {p.name: p for p in study.problems if p.split == "test"}
+        assert set(generated) == set(tests)
+        check = {r["problem"]: r for r in json.loads(cli(env, "study", "check", str(STUDIES / "car"), "--json"))}
+        for name, entry in generated.items():
+            assert validate(ground(study.robot, tests[name].problem), entry["pick"]["plan"]).valid, name
+            assert entry["pick"]["score"] >= entry["optimal"]["score"], name
+            if check[name]["explicable_cost"] > check[name]["robot_cost"]:  # the optimal plan is not expected
+                assert not entry["pick_is_optimal"], name
+
+        published = _json(env, "study", "publish", "car")
+        assert published["phase"] == "test" and len(published["plans"]) == 13
+        tested = run_crowd(server.url, slug="car", people=population([(model, 1.0)], 10, noise=0.1, seed=1),
+                           problems=problems, pid_prefix="test")
+        assert all(o.stage == "completed" and not o.answers for o in tested)  # no questionnaire
+        with pytest.raises(RuntimeError, match="already has"):
+            cli(env, "study", "publish", "car")
+
+        results = _json(env, "study", "results", "car", "-o", str(tmp_path / "results"))
+        cli(env, "study", "export", "car", "-o", str(tmp_path / "labels.csv"))
+
+    assert {p.name for p in (tmp_path / "results").iterdir()} >= {"results.json", "test_scores.svg",
+                                                                "test_costs.svg", "search_curve.svg"}
+    scores: dict[str, dict[str, list[int]]] = {}
+    with (tmp_path / "labels.csv").open(encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            if row["phase"] == "test":
+                scores.setdefault(row["plan_id"], {}).setdefault(row["participant"], []).append(int(row["label"]))
+    x, y = [], []
+    for row in results["problems"]:
+        for role in ("explicable", "optimal"):
+            per_person = [sum(v) / len(v) for v in scores.get(row[role]["plan_id"], {}).values()]
+            assert row[role]["n"] == len(per_person)
+            if per_person:
+                mean = sum(per_person) / len(per_person)
+                assert row[role]["score"] == pytest.approx(mean)
+                sem = stats.sem(per_person) if len(per_person) > 1 else 0.0
+                if sem > 0:
+                    assert row[role]["ci95"] == pytest.approx(
+                        list(stats.t.interval(0.95, len(per_person) - 1, loc=mean, scale=sem)))
+        x.append(row["explicable"]["score"])
+        y.append(row["optimal"]["score"])
+    direct = stats.wilcoxon(x, y, zero_method="wilcox")
+    assert results["wilcoxon"]["statistic"] == pytest.approx(direct.statistic)
+    assert results["wilcoxon"]["p_value"] == pytest.approx(direct.pvalue)
+    assert sum(row["explicable"]["score"] > row["optimal"]["score"] for row in results["problems"]
+               if not row["same_plan"]) >= 5
