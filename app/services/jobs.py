@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from app.config import Settings
 from app.db import run_write
-from app.errors import AppError
+from app.errors import AppError, NotFound
 from app.jobs.registry import get_kind
 from app.models import JOB_FINISHED, Job, JobTask, utcnow
 
@@ -163,7 +163,7 @@ def get_job(session: Session, *, job_id: int) -> JobView:
     session.expire_all()
     job = session.get(Job, job_id)
     if job is None:
-        raise JobError(f"no job {job_id}", )
+        raise NotFound(f"no job {job_id}")
     tasks = list(session.scalars(select(JobTask).where(JobTask.job_id == job_id).order_by(JobTask.position)))
     return _view(job, tasks)
 
@@ -193,7 +193,7 @@ def cancel_job(session: Session, *, job_id: int) -> JobView:
     def work(s: Session) -> None:
         job = s.get(Job, job_id)
         if job is None:
-            raise JobError(f"no job {job_id}")
+            raise NotFound(f"no job {job_id}")
         if job.status in JOB_FINISHED:
             raise JobError(f"job {job_id} already {job.status}")
         job.cancel_requested = True
@@ -218,8 +218,7 @@ def rerun_job(session: Session, settings: Settings, *, job_id: int, started_by: 
 
 
 def _factory_of(session: Session) -> Any:
-    """A session factory on the same engine (the runner opens its own short sessions)."""
+    """A session factory on the session's engine (the runner opens its own short sessions)."""
     from app.db import make_session_factory
 
-    bind = session.get_bind()
-    return make_session_factory(bind.engine if hasattr(bind, "engine") else bind)  # type: ignore[arg-type]
+    return make_session_factory(session.get_bind().engine)
