@@ -82,3 +82,46 @@ def _package(factory: sessionmaker[Session]):  # type: ignore[no-untyped-def]
     with factory() as session:
         return load_stored(session, "car").package
 
+
+
+def test_cancelling_a_generation_stops_its_search_within_two_seconds_and_keeps_the_candidates(car) -> None:  # type: ignore[no-untyped-def]
+    import threading
+    import time
+
+    from jobs_support import wait_for
+
+    from app.jobs.runner import execute_task
+    from app.models import JobTask
+    from app.services.jobs import cancel_job
+
+    settings, factory = car
+    with factory() as session:
+        trained = list_models(session, study_id=load_stored(session, "car").study_id)
+    if not trained:  # run alone (-k): train the model the other tests share
+        _run(settings, factory, "retrain", retraining.parameters(study="car", algorithm="decision_tree"))
+    with factory() as session:
+        params = generation.parameters(session, study="car", model_version=1, time_limit=120, margin=8,
+                                       max_solutions=10**8, fast_downward=False)
+        job = start_job(session, settings, kind="generate", parameters=params, backend="worker")
+    task = next(t for t in job.tasks if t.key == "park-left-3")
+    with factory() as session:
+        task_id = session.query(JobTask.id).filter_by(job_id=job.id, key="park-left-3").scalar()
+    runner = threading.Thread(target=execute_task, args=(factory, task_id), kwargs={"worker": "test:2"})
+    runner.start()
+
+    def searching() -> bool:
+        with factory() as session:
+            return "score" in get_job(session, job_id=job.id).tasks[job.tasks.index(task)].progress_text
+
+    wait_for(searching, timeout=60, what="the search to report a candidate")
+    asked = time.monotonic()
+    with factory() as session:
+        cancel_job(session, job_id=job.id)
+    runner.join(15)
+    assert not runner.is_alive() and time.monotonic() - asked < 2.5
+    with factory() as session:
+        done = get_job(session, job_id=job.id)
+        partial = generation.problem_results(session, job_id=job.id)["park-left-3"]
+    assert done.status == "cancelled"
+    assert partial.status == "cancelled" and partial.solutions >= 1 and partial.pick is not None
+    assert done.result["problems"]["park-left-3"]["pick"] is not None  # type: ignore[index]
