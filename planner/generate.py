@@ -23,7 +23,7 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -120,7 +120,6 @@ class ProblemGeneration:
     warnings: tuple[str, ...] = ()
     nodes: int = 0
     seconds: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def pick_is_optimal(self) -> bool:
@@ -137,7 +136,7 @@ class ProblemGeneration:
             "optimal_source": self.optimal_source,
             "pick": None if self.pick is None else self.pick.as_json(),
             "pick_is_optimal": self.pick_is_optimal, "warnings": list(self.warnings),
-            "nodes": self.nodes, "seconds": self.seconds, **self.extra,
+            "nodes": self.nodes, "seconds": self.seconds,
         }
 
     @classmethod
