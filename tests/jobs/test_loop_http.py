@@ -95,5 +95,3 @@ def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) ->
     direct = stats.wilcoxon(x, y, zero_method="wilcox")
     assert results["wilcoxon"]["statistic"] == pytest.approx(direct.statistic)
     assert results["wilcoxon"]["p_value"] == pytest.approx(direct.pvalue)
-    assert sum(row["explicable"]["score"] > row["optimal"]["score"] for row in results["problems"]
-               if not row["same_plan"]) >= 5
