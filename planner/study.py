@@ -165,11 +165,7 @@ class Study:
 
 STUDY_KEYS = {"name", "description", "instructions", "consent", "threshold", "settings", *SPLITS}
 SETTINGS_KEYS = {"plans_per_participant", "participants_per_plan", "lease_minutes", "completion_code",
-                 "redirect_url", "renderer", *SPLITS}
                  "redirect_url", "renderer", "tolerance", *SPLITS}
-QUESTION_KEYS = {"id", "text", "kind", "options", "reference_tally"}
-OPTION_KEYS = {"value", "label", "edits"}
-EDIT_KEYS = {"op", "action", "literal", "cost", "pddl"}
 
 
 def load_study(path: str | Path) -> Study:

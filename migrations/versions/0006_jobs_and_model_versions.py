@@ -2,7 +2,7 @@
 publications (the test phase a generation job made).
 
 Revision ID: 0006
-Revises: 0004 (0005 once the console lands)
+Revises: 0005
 Create Date: 2026-12-15 02:50:00
 """
 
@@ -14,7 +14,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0006"
-down_revision: str | None = "0004"  # "0005" once the console migration is on main
+down_revision: str | None = "0005"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
