@@ -1,18 +1,16 @@
 """Trained models kept in the database as *model versions*, signed as `explicable train` signs them.
 
-A version stores the exact two files `planner.learning.save_model` writes (the pickle and its
-signed metadata), so loading one goes through `planner.learning.load_model` and its checks
-(pickle digest, HMAC signature under the platform key, features version) before anything is
-unpickled. Versions are numbered per study and never changed except for their approval; the
+A version stores the two byte strings `planner.learning.seal_model` makes (the pickle and its
+signed metadata, what `explicable train` writes as model.pkl and metadata.json), so loading one
+goes through `planner.learning.open_model` and its checks (pickle digest, HMAC signature under
+the platform key, features version) before anything is unpickled. Versions are numbered per study and never changed except for their approval; the
 most recently approved one is what generation uses.
 """
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass
 from datetime import datetime
-from pathlib import Path
 from typing import Any
 
 from sqlalchemy import func, select
@@ -21,7 +19,8 @@ from sqlalchemy.orm import Session
 from app.db import run_write
 from app.errors import NotFound
 from app.models import ModelVersion, utcnow
-from planner.learning import METADATA_FILE, MODEL_FILE, LoadedModel, ModelMetadata, load_model, save_model
+from planner.learning import LoadedModel, ModelMetadata, open_model, seal_model
+from planner.model_store import METADATA_FILE, MODEL_FILE, StoredModel
 
 
 @dataclass(frozen=True)
@@ -55,17 +54,11 @@ def _view(row: ModelVersion) -> ModelVersionView:
                             row.approved_at, row.approved_by)
 
 
-def signed_files(estimator: Any, metadata: ModelMetadata) -> tuple[bytes, str]:
-    """The pickle and the signed metadata.json `save_model` writes for this model."""
-    with tempfile.TemporaryDirectory(prefix="explicable-model-") as tmp:
-        folder = save_model(Path(tmp) / "model", estimator, metadata)
-        return (folder / MODEL_FILE).read_bytes(), (folder / METADATA_FILE).read_text(encoding="utf-8")
-
-
 def store_model(session: Session, *, study_id: int, estimator: Any, metadata: ModelMetadata, phase: str,
                 human_version: int | None, report: dict[str, Any], job_id: int | None = None) -> ModelVersionView:
     """Sign and store a trained model as the study's next model version (a write transaction)."""
-    blob, document = signed_files(estimator, metadata)
+    stored = seal_model(estimator, metadata)
+    blob, document = stored.pickle, stored.metadata.decode("utf-8")
 
     def work(s: Session) -> ModelVersion:
         number = (s.scalar(select(func.max(ModelVersion.number)).where(ModelVersion.study_id == study_id)) or 0) + 1
@@ -117,10 +110,8 @@ def approve_model(session: Session, *, study_id: int, number: int, approved_by: 
 
 
 def load_version(session: Session, *, study_id: int, number: int) -> LoadedModel:
-    """The verified estimator of a model version (`planner.learning.load_model`'s checks)."""
+    """The verified estimator of a model version (`planner.learning.open_model`'s checks)."""
     row = _row(session, study_id, number)
-    with tempfile.TemporaryDirectory(prefix="explicable-model-") as tmp:
-        folder = Path(tmp)
-        (folder / MODEL_FILE).write_bytes(row.model_bytes)
-        (folder / METADATA_FILE).write_text(row.metadata_json, encoding="utf-8")
-        return load_model(folder)
+    where = f"model version {number}"
+    return open_model(StoredModel(row.model_bytes, row.metadata_json.encode("utf-8"), f"{where}:{MODEL_FILE}",
+                                  f"{where}:{METADATA_FILE}"))

@@ -3,8 +3,8 @@ through HTTP on a real server (`explicable serve`, its job worker beside it), th
 steps are the `explicable study ...` commands, and the results equal an independent
 recomputation from the exported labels.
 
-Aggregation into a human-model version is the console's (issue 10); until a study has one the
-jobs use its base human.pddl, which is what this test exercises.
+The crowd's answers are aggregated and approved as human-model version 1 (`study aggregate
+--approve`), and retraining and generation use that version.
 """
 
 from __future__ import annotations
@@ -43,8 +43,10 @@ def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) ->
                             problems=problems, pid_prefix="train")
         assert all(o.stage == "completed" for o in trained)
 
+        cli(env, "study", "aggregate", "car", "--approve")
         retrained = _json(env, "study", "retrain", "car", "--algorithm", "decision_tree")
         result = retrained["result"]
+        assert result["human_version"] == 1
         assert retrained["status"] == "succeeded" and result["model_version"] == 1
         assert result["samples"] == sum(len(o.labels) for o in trained)
         assert {s["algorithm"] for s in result["scores"]} == {"decision_tree"}
