@@ -71,12 +71,12 @@ def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) ->
             cli(env, "study", "publish", "car")
 
         results = _json(env, "study", "results", "car", "-o", str(tmp_path / "results"))
-        cli(env, "study", "export", "car", "-o", str(tmp_path / "labels.csv"))
+        cli(env, "study", "export", "car", "-o", str(tmp_path / "export"))
 
     assert {p.name for p in (tmp_path / "results").iterdir()} >= {"results.json", "test_scores.svg",
                                                                 "test_costs.svg", "search_curve.svg"}
     scores: dict[str, dict[str, list[int]]] = {}
-    with (tmp_path / "labels.csv").open(encoding="utf-8") as f:
+    with (tmp_path / "export" / "labels.csv").open(encoding="utf-8") as f:
         for row in csv.DictReader(f):
             if row["phase"] == "test":
                 scores.setdefault(row["plan_id"], {}).setdefault(row["participant"], []).append(int(row["label"]))
