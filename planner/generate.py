@@ -31,7 +31,15 @@ from planner.errors import PlannerError
 from planner.grounding import ground_pair
 from planner.mapping import ActionMapping
 from planner.pddl.model import Domain, Problem
-from planner.reconcile import Budget, Candidate, PlanScore, SearchInput, expected_plans, reconcile, score_plan
+from planner.reconcile import (
+    Candidate,
+    PlanScore,
+    ReconcileBudget,
+    SearchInput,
+    expected_plans,
+    reconcile,
+    score_plan,
+)
 from planner.search import optimal_plan
 from planner.study_check import explicable_cost
 
@@ -210,7 +218,8 @@ def generate_problem(name: str, robot: Domain, human: Domain, mapping: ActionMap
             f"score {c.score:.3f} at cost {c.cost} ({c.nodes} nodes)")
 
     say(0.1, f"reconciliation search, cost <= {bound}")
-    budget = Budget(settings.max_nodes, settings.time_limit, settings.max_solutions)
+    budget = ReconcileBudget(max_nodes=settings.max_nodes, time_limit=settings.time_limit,
+                             max_solutions=settings.max_solutions)
     status, nodes, seconds = "complete", 0, 0.0
     try:
         with interruptible():
