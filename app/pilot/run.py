@@ -15,6 +15,7 @@ import io
 import json
 import os
 import secrets
+import shutil
 import time
 import zipfile
 from collections.abc import Callable, Iterator
@@ -23,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app.pilot.browser import FormBrowser
+from app.pilot.browser import FormBrowser, PilotHTTPError
 from app.pilot.console import AdminConsole
 from app.pilot.crowd import run_crowd
 from app.pilot.report import PilotReport, question_rows, write_report
@@ -102,7 +103,10 @@ def _server(config: PilotConfig) -> Iterator[_Target]:
         yield _Target(config.url, config.admin, password, None)
         return
     password = secrets.token_urlsafe(18)
-    with local_server(config.out / "server") as server:
+    folder = config.out / "server"
+    if folder.exists():  # the pilot's own database from an earlier run: every pilot starts afresh
+        shutil.rmtree(folder)
+    with local_server(folder) as server:
         cli(server.env, "user", "create", PILOT_ADMIN, "--role", "admin", "--password-stdin", stdin=password + "\n")
         yield _Target(server.url, PILOT_ADMIN, password, server.env)
 
@@ -165,13 +169,23 @@ def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = N
 def _report(study: Study, truth: TrueModel, export: bytes, model_meta: dict[str, Any], config: PilotConfig,
             clock: _Clock) -> PilotReport:
     with zipfile.ZipFile(io.BytesIO(export)) as archive:
-        names = set(archive.namelist())
-        versions = list(csv.DictReader(io.StringIO(archive.read("human_models.csv").decode())))
+        # The export's files sit in one folder named after the study (car-export/labels.csv).
+        root = os.path.commonpath(archive.namelist()) if archive.namelist() else ""
+        files = {name[len(root):].lstrip("/"): name for name in archive.namelist()}
+
+        def read(name: str) -> bytes:
+            if name not in files:
+                raise PilotHTTPError(f"the study's export has no {name}")
+            return archive.read(files[name])
+
+        versions = list(csv.DictReader(io.StringIO(read("human_models.csv").decode())))
+        if not versions:
+            raise PilotHTTPError("the study's export holds no approved human-model version")
         latest = max(versions, key=lambda r: int(r["version"]))
-        recovered_text = archive.read(f"human-models/human-model-v{latest['version']}.pddl").decode()
-        results = json.loads(archive.read("results.json")) if "results.json" in names else {}
-        figures = {name.rsplit("/", 1)[-1].removesuffix(".svg").replace("-", " "): archive.read(name).decode()
-                   for name in sorted(names) if name.endswith(".svg")}
+        recovered_text = read(f"human-models/human-model-v{latest['version']}.pddl").decode()
+        results = json.loads(read("results.json"))
+        figures = {name.rsplit("/", 1)[-1].removesuffix(".svg").replace("_", " "): read(name).decode()
+                   for name in sorted(files) if name.startswith("results/") and name.endswith(".svg")}
     recovered = parse_domain(recovered_text, f"human-model-v{latest['version']}.pddl")
     kept = json.loads(latest["winners"]) if latest["winners"] else {}
     questions = question_rows([q.id for q in study.questionnaire], truth.answers, kept)

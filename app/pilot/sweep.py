@@ -61,12 +61,9 @@ def run_sweep(config: PilotConfig, counts: Sequence[int], *, seeds: int = 1, par
 
 def power_curve(rows: Sequence[dict[str, Any]]) -> str:
     """Each measure's mean over seeds (with min-max bars) against the number of participants, as SVG."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
     from matplotlib.figure import Figure
+
+    from app.services.figures import svg_text
 
     counts = sorted({r["participants"] for r in rows})
     fig = Figure(figsize=(10, 3.2))
@@ -84,6 +81,4 @@ def power_curve(rows: Sequence[dict[str, Any]]) -> str:
         ax.set_title(title, fontsize=9)
         ax.set_xticks(counts)
     fig.tight_layout()
-    out = io.StringIO()
-    fig.savefig(out, format="svg")
-    return out.getvalue()
+    return svg_text(fig)

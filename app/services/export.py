@@ -248,6 +248,10 @@ def build_export(session: Session, *, slug: str, options: ExportOptions, now: da
     for row in tables["human_models"]:
         files[f"human-models/human-model-v{row['version']}.pddl"] = row["_pddl"].encode()
         rows[f"human-models/human-model-v{row['version']}.pddl"] = row["_pddl"].count("\n")
+    if options.phase in (None, "test"):
+        for name, data in _results_files(session, slug).items():
+            files[name] = data
+            rows[name] = data.count(b"\n")
     files["codebook.csv"] = _codebook(options)
     rows["codebook.csv"] = files["codebook.csv"].count(b"\n") - 1
     latest = max(versions.values()) if versions else None
@@ -263,6 +267,19 @@ def build_export(session: Session, *, slug: str, options: ExportOptions, now: da
     }
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     return ExportBundle(slug, files, rows)
+
+
+def _results_files(session: Session, slug: str) -> dict[str, bytes]:
+    """`results.json` and its figures (under `results/`) once a test phase has been published."""
+    from app.services.results import study_results
+
+    try:
+        report = study_results(session, slug=slug, with_figures=True)
+    except NotFound:
+        return {}
+    files = {"results.json": (json.dumps(report.as_json(), indent=2, sort_keys=True) + "\n").encode()}
+    files |= {f"results/{name}": svg.encode() for name, svg in sorted(report.figures.items())}
+    return files
 
 
 def export_zip(session: Session, *, slug: str, options: ExportOptions) -> bytes:
@@ -285,6 +302,11 @@ def _codebook(options: ExportOptions) -> bytes:
                 writer.writerow([name + suffix, column.name, column.type, column.unit, column.meaning])
         del what
     writer.writerow(["human-models/human-model-vN.pddl", "", "pddl", "", "the PDDL domain of human-model version N"])
+    writer.writerow(["results.json", "", "json", "", "once a test phase is published: per test problem the explicable "
+                     "and the optimal plan's mean score (95% CI, n) and cost, the Wilcoxon signed-rank test, the "
+                     "effect size and the cost paid (see `explicable study results`)"])
+    writer.writerow(["results/*.svg", "", "svg", "", "the results' figures: scores and costs per test problem, "
+                     "score by solution number of each search"])
     writer.writerow(["manifest.json", "", "json", "", "study, filters, export time, software version, and per "
                      "file its rows, bytes and sha256"])
     return out.getvalue().encode()

@@ -22,7 +22,7 @@ from matplotlib.figure import Figure  # noqa: E402
 EXPLICABLE, OPTIMAL = "#1b6ca8", "#d1495b"
 
 
-def _svg(fig: Figure) -> str:
+def svg_text(fig: Figure) -> str:
     buffer = io.StringIO()
     with matplotlib.rc_context({"svg.hashsalt": "explicable", "svg.fonttype": "none"}):
         fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
@@ -46,7 +46,7 @@ def scores_figure(problems: Sequence[Mapping[str, Any]]) -> str:
     ax.set_ylabel("mean explicability score (95% CI)")
     ax.set_title("Test phase: explicable against optimal plans")
     ax.legend(loc="lower right")
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def costs_figure(problems: Sequence[Mapping[str, Any]]) -> str:
@@ -62,7 +62,7 @@ def costs_figure(problems: Sequence[Mapping[str, Any]]) -> str:
     ax.set_ylabel("plan cost")
     ax.set_title("Cost of each test-phase plan")
     ax.legend(loc="lower right")
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def curve_figure(curves: Mapping[str, Sequence[Sequence[float]]]) -> str:
@@ -78,7 +78,7 @@ def curve_figure(curves: Mapping[str, Sequence[Sequence[float]]]) -> str:
     ax.set_title("Reconciliation search: explicability by solution")
     if curves:
         ax.legend(fontsize=6, ncol=2, loc="lower right")
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def predicted_observed_figure(points: Sequence[Mapping[str, Any]]) -> str:
@@ -93,4 +93,4 @@ def predicted_observed_figure(points: Sequence[Mapping[str, Any]]) -> str:
     ax.set_xlabel("observed score")
     ax.set_ylabel("predicted score")
     ax.set_title("Model fit on its training samples")
-    return _svg(fig)
+    return svg_text(fig)
