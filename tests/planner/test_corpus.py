@@ -32,14 +32,15 @@ from planner.task import Task
 CORPUS_DIR = (REPO / ".." / "shared" / "ipc-corpus").resolve()
 CORPUS_MISSING = f"IPC corpus not found at {CORPUS_DIR} (expected ../shared/ipc-corpus beside the repository)"
 
-# A small limit: the property is that it holds (the answer is the exit-3 "timeout"), not how
-# far a search gets; 0.5 s keeps the ~45 pairs that use it all up at about 25 s of the suite.
-PLAN_TIME_LIMIT = 0.5
+# A small limit, the issue's `--time-limit 1`: the property is that it holds (the answer is the
+# exit-3 "timeout"), not how far a search gets.
+PLAN_TIME_LIMIT = 1.0
 # What "stops at the limit" allows beyond it: the clock is read between expansions, and the
-# machine running the suite may be shared.
-PLAN_SLACK = 1.5
+# machine running the suite may be shared (at 0.5 s + 1.5 s, 16 more pairs overran on a machine
+# loaded 8x over its cores).
+PLAN_SLACK = 2.0
 # Past this the child is killed and the pair fails: the limit did not hold.
-HARD_DEADLINE = 6.0
+HARD_DEADLINE = 8.0
 
 # Folder -> the first unsupported feature, as its keyword; the comment is where it is written.
 REFUSED: dict[str, str] = {
