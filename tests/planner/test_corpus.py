@@ -15,6 +15,7 @@ limit fails one test instead of hanging the suite.
 from __future__ import annotations
 
 import csv
+import functools
 import multiprocessing
 import re
 import time
@@ -26,7 +27,7 @@ from ipc_benchmarks import REPO
 
 from planner.errors import PDDLUnsupportedError
 from planner.grounding import ground
-from planner.pddl import load_domain, load_problem
+from planner.pddl import load_domain, load_problem, parse_domain, parse_problem
 from planner.task import Task
 
 CORPUS_DIR = (REPO / ".." / "shared" / "ipc-corpus").resolve()
@@ -152,8 +153,21 @@ def _plan_in_child(task: Task, conn: multiprocessing.connection.Connection) -> N
     conn.close()
 
 
+@functools.cache
+def _warm_up() -> None:
+    """Plan a one-action task in this process once, so that the forked children inherit the
+    planner's compiled kernels instead of each compiling them inside its time limit. (A fresh
+    `explicable plan` pays that compilation, about 20 s on a loaded machine, outside any limit:
+    reported to the lead, search's part of issue 13.)"""
+    from planner.search import optimal_plan
+
+    d = parse_domain("(define (domain w) (:predicates (p) (q)) (:action a :precondition (p) :effect (q)))", "w")
+    optimal_plan(ground(d, parse_problem("(define (problem v) (:domain w) (:init (p)) (:goal (q)))", "v", d)))
+
+
 def _plan_fault(task: Task) -> str | None:
     """Why the built-in planner's outcome on `task` is not a clean one, or None when it is."""
+    _warm_up()
     ctx = multiprocessing.get_context("fork")
     receiver, sender = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_plan_in_child, args=(task, sender), daemon=True)
