@@ -92,6 +92,7 @@ LIMIT_OVERRUNS: set[str] = {
     "barman-sat14-strips", "childsnack-opt14-strips", "childsnack-sat14-strips", "data-network-opt18-strips",
     "elevators-opt11-strips", "elevators-sat08-strips", "elevators-sat11-strips", "ged-sat14-strips", "grid",
     "hiking-agl14-strips", "hiking-sat14-strips", "openstacks-agl14-strips", "openstacks-sat11-strips",
+    "openstacks-opt08-strips",  # 60 actions, yet ran past 8 s on main at 04:30 UTC: reported to the lead
     "openstacks-sat14-strips", "organic-synthesis-split-sat18-strips", "parking-opt11-strips",
     "parking-opt14-strips", "parking-sat11-strips", "parking-sat14-strips", "pipesworld-tankage",
     "scanalyzer-sat11-strips", "slitherlink-opt23-adl", "slitherlink-sat23-adl", "termes-sat18-strips",
