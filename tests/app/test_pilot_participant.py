@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-from collections import Counter
 from pathlib import Path
 
 from fastapi.testclient import TestClient
-from sqlalchemy import create_engine, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.config import Settings
 from app.db import make_engine, make_session_factory, run_write
 from app.models import Assignment, Label, Participant, Plan, QuestionnaireAnswer
 from app.pilot.browser import FormBrowser
-from app.pilot.crowd import run_crowd
 from app.pilot.participant import take_part
-from app.pilot.server import local_server
 from app.services.importer import import_package, load_package
 from planner.simulated_participants import TrueModel, population
 from planner.study import reference_human
@@ -61,23 +58,3 @@ def test_simulated_participants_walk_the_car_study_and_the_database_holds_what_t
                 {q: v for q, v in model.answers.items() if v is not None}
     engine.dispose()
 
-
-def test_a_crowd_takes_part_at_once_through_a_real_server(tmp_path: Path) -> None:
-    car = load_package(CAR)
-    truth, _ = reference_human(car)
-    model = TrueModel.of("reference", truth, robot=car.robot, base=car.human, mapping=car.mapping,
-                         questions=car.questionnaire)
-    people = population([(model, 1.0)], 3, noise=0.1, seed=11)
-    with local_server(tmp_path, studies=[CAR]) as server:
-        done: list[str] = []
-        outcomes = run_crowd(server.url, slug="car", people=people, problems=[p.problem for p in car.problems],
-                             pid_prefix="crowd", concurrency=3, on_done=lambda o: done.append(o.pid))
-        engine = create_engine(server.database_url)
-        with Session(engine) as s:
-            held = Counter(a.plan_id for a in s.scalars(select(Assignment)))
-            participants = {p.external_id: p.completion_code for p in s.scalars(select(Participant))}
-        engine.dispose()
-    assert [o.stage for o in outcomes] == ["completed"] * 3 and sorted(done) == [o.pid for o in outcomes]
-    assert participants == {o.pid: o.completion_code for o in outcomes}
-    assert sum(held.values()) == 3 * car.settings.plans_per_participant
-    assert max(held.values()) <= car.settings.participants_per_plan

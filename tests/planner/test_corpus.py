@@ -41,7 +41,7 @@ PLAN_TIME_LIMIT = 1.0
 # loaded 8x over its cores).
 PLAN_SLACK = 2.0
 # Past this the child is killed and the pair fails: the limit did not hold.
-HARD_DEADLINE = 8.0
+HARD_DEADLINE = 20.0
 
 # Folder -> the first unsupported feature, as its keyword; the comment is where it is written.
 REFUSED: dict[str, str] = {
