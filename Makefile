@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: run test install browser axe bench clean
+.PHONY: run test install browser axe bench bench-load clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,12 +32,22 @@ run: $(STAMP)
 	$(BIN)/explicable study import --if-empty studies/car studies/delivery
 	$(BIN)/explicable serve
 
+# The database tests run on SQLite and, when the local server answers, on PostgreSQL too (each
+# run creates and drops its own database); the summary says so when PostgreSQL was skipped.
 test: $(STAMP) browser $(AXE)
+	@$(PY) -c "import psycopg; psycopg.connect('host=127.0.0.1 port=5432 user=postgres dbname=test', connect_timeout=3).close()" 2>/dev/null \
+		&& echo "PostgreSQL at 127.0.0.1:5432 answers: database tests run on SQLite and PostgreSQL" \
+		|| echo "PostgreSQL at 127.0.0.1:5432 does NOT answer: database tests run on SQLite only"
 	$(BIN)/pytest
 
 bench: $(STAMP)
 	$(PY) bench/planner.py
 	$(PY) bench/search.py
+
+# The Prolific launch over loopback (minutes; see the README, "Serving a launch").
+bench-load: $(STAMP)
+	$(PY) bench/load.py --db sqlite
+	$(PY) bench/load.py --db postgresql
 
 clean:
 	rm -rf $(VENV) var tests/artifacts

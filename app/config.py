@@ -19,6 +19,7 @@ DEVELOPMENT_SECRET = "explicable-development-secret-change-me"
 DEFAULT_DATA_DIR = Path("var")
 
 
+@lru_cache(maxsize=1)
 def project_root() -> Path:
     """The folder holding `templates/`, `static/` and `migrations/`.
 
@@ -46,8 +47,28 @@ class Settings(BaseSettings):
     # A form token older than this is refused ("expired"); a participant who left a tab open
     # overnight reloads the page and carries on.
     csrf_max_age_seconds: int = Field(default=12 * 3600, ge=60)
-    # SQLite waits this long for another writer before giving up (PRAGMA busy_timeout).
-    sqlite_busy_timeout_ms: int = Field(default=15_000, ge=0)
+    # SQLite waits this long for another writer (PRAGMA busy_timeout), PostgreSQL for a row lock
+    # (lock_timeout), before giving up; the request then gets a 503 with Retry-After, not a hang.
+    sqlite_busy_timeout_ms: int = Field(default=5_000, ge=0)
+    # Threads of one server process that use the database at once; the connection pool has
+    # exactly this many connections (one per thread), so no request ever waits for the pool.
+    # Few: their work is mostly Python (SQLAlchemy) under the GIL, so more threads add no
+    # throughput and slow the event loop that serves /healthz and parses every request.
+    db_threads: int = Field(default=4, ge=1, le=200)
+    # A request that waited this long for a free database thread gets 503 + Retry-After (the
+    # waiting is first come, first served; the old behaviour was a 30 s pool timeout, then 500).
+    db_queue_timeout_seconds: float = Field(default=10.0, gt=0, le=60)
+    # /healthz answers within this long, 503 when the database did not answer in time.
+    health_timeout_seconds: float = Field(default=0.8, gt=0, le=10)
+    # The whole request body may be at most this many bytes; larger requests get 413.
+    max_body_bytes: int = Field(default=1_000_000, ge=1024)
+    # A participant who has shown no step, given no label and submitted nothing for this long
+    # gives their plans back to the pool (capped by the study's own `lease_minutes`).
+    slot_idle_minutes: int = Field(default=10, ge=1)
+    # New participants per client address per window; 0 turns the limit off (a lab where every
+    # computer shares one address). Counted per server process.
+    new_participants_per_address: int = Field(default=5, ge=0)
+    new_participants_window_minutes: int = Field(default=60, ge=1)
 
     @model_validator(mode="after")
     def _defaults_and_secrets(self) -> Settings:
@@ -65,6 +86,12 @@ class Settings(BaseSettings):
     @property
     def is_sqlite(self) -> bool:
         return self.database_url.startswith("sqlite")
+
+    @property
+    def is_production(self) -> bool:
+        """Cookies are `Secure` and HSTS is sent: production runs behind HTTPS (often a TLS
+        proxy, so the request's own scheme says nothing)."""
+        return self.environment == "production"
 
 
 def sqlite_path(database_url: str) -> Path | None:

@@ -1,4 +1,12 @@
-"""Database engine, sessions and the one way the platform writes: a short, retried transaction.
+"""Database engine, sessions, the one way the platform writes (a short, retried transaction),
+and `Database`, the web app's one door to all of it.
+
+`Database.run` is how a request reaches the database: it waits (on the event loop, with a
+deadline) for one of `db_threads` database threads, then opens ONE session in that thread, runs
+the service function, and closes the session, which returns its connection, before the request
+renders anything. The pool holds exactly `db_threads` connections, so a thread never waits for a
+connection; a request that cannot get a thread in time gets `DatabaseBusy` (503 + Retry-After).
+`/healthz` uses a small engine of its own, so it answers even when every thread is busy.
 
 SQLite (the default) runs in WAL mode with foreign keys on and a busy timeout. pysqlite's own
 transaction handling is switched off so that we emit BEGIN ourselves: write transactions start
@@ -11,18 +19,24 @@ sees what was committed before it started; the assignment code relies on that (s
 
 from __future__ import annotations
 
+import asyncio
+import functools
 import random
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
+import anyio
 from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings, ensure_sqlite_folder
+from app.errors import DatabaseBusy
 
 T = TypeVar("T")
 
@@ -36,18 +50,34 @@ class RetryTransaction(Exception):
     """Raised inside a write to roll it back and run it again (a lost optimistic race)."""
 
 
-def make_engine(settings: Settings) -> Engine:
-    """An engine for `settings.database_url`, with the SQLite pragmas set on every connection."""
+def make_engine(settings: Settings, *, pool_size: int | None = None, timeout_seconds: float | None = None) -> Engine:
+    """An engine for `settings.database_url`, with the SQLite pragmas set on every connection.
+
+    The pool holds `pool_size` connections (default `settings.db_threads`) and no overflow: the
+    web app never runs more database threads than that, so a checkout never waits. The CLI and
+    tests use one connection at a time and are unaffected. `timeout_seconds` bounds connecting
+    (PostgreSQL) and waiting for SQLite's write lock.
+    """
+    size = pool_size or settings.db_threads
     url = make_url(settings.database_url)
     if url.get_backend_name() == "sqlite":
         ensure_sqlite_folder(settings.database_url)
+        busy_ms = settings.sqlite_busy_timeout_ms if timeout_seconds is None else int(timeout_seconds * 1000)
         engine = create_engine(
-            url,
-            connect_args={"check_same_thread": False, "timeout": settings.sqlite_busy_timeout_ms / 1000},
+            url, pool_size=size, max_overflow=0, pool_timeout=settings.db_queue_timeout_seconds,
+            connect_args={"check_same_thread": False, "timeout": busy_ms / 1000},
         )
-        _configure_sqlite(engine, settings.sqlite_busy_timeout_ms)
+        _configure_sqlite(engine, busy_ms)
+        if timeout_seconds is None:  # the health engine writes nothing
+            _register_sqlite_writers(engine, busy_ms / 1000)
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    connect_timeout = max(1, round(timeout_seconds if timeout_seconds is not None else 5))
+    # lock_timeout: a row lock held too long (a stuck transaction, an admin's manual UPDATE) ends
+    # the wait with an error (503 + Retry-After) as SQLite's busy timeout does, never a hang.
+    lock_ms = settings.sqlite_busy_timeout_ms if timeout_seconds is None else int(timeout_seconds * 1000)
+    return create_engine(url, pool_pre_ping=True, pool_size=size, max_overflow=0,
+                         pool_timeout=settings.db_queue_timeout_seconds,
+                         connect_args={"connect_timeout": connect_timeout, "options": f"-c lock_timeout={lock_ms}"})
 
 
 def _configure_sqlite(engine: Engine, busy_timeout_ms: int) -> None:
@@ -78,29 +108,62 @@ def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(bind=engine, expire_on_commit=False, autoflush=False)
 
 
+# One lock per SQLite file per process: this process's writers queue for it in turn, instead of
+# all polling SQLite's busy handler (which sleeps in growing steps and favours no one).
+# Writers in other processes (`serve --workers N`) are still ordered by SQLite's own lock.
+@dataclass
+class _Writers:
+    lock: threading.Lock
+    timeout: float
+
+
+_SQLITE_WRITERS: dict[str, _Writers] = {}
+_SQLITE_WRITERS_GUARD = threading.Lock()
+
+
+def _register_sqlite_writers(engine: Engine, timeout: float) -> None:
+    if engine.url.database in (None, "", ":memory:"):
+        return
+    with _SQLITE_WRITERS_GUARD:
+        _SQLITE_WRITERS.setdefault(str(engine.url.database), _Writers(threading.Lock(), timeout))
+
+
 @contextmanager
 def write_transaction(session: Session) -> Iterator[Session]:
     """One write transaction on `session`: committed on success, rolled back on any error.
 
     A read transaction the session may have open is closed first (nothing to lose: reads only),
-    so the write starts with a fresh snapshot and, on SQLite, with the write lock.
+    so the write starts with a fresh snapshot and, on SQLite, with the write lock (after this
+    process's other writers, see `_SQLITE_WRITERS`).
     """
     if session.in_transaction():
         session.commit()
-    session.connection(execution_options={WRITE_OPTION: True})
+    bind = session.get_bind()
+    engine = bind if isinstance(bind, Engine) else bind.engine
+    writers = _SQLITE_WRITERS.get(str(engine.url.database)) if engine.dialect.name == "sqlite" else None
+    lock = writers.lock if writers is not None else None
+    if writers is not None and not writers.lock.acquire(timeout=writers.timeout):
+        raise DatabaseBusy()
     try:
-        yield session
-        session.commit()
-    except BaseException:
-        session.rollback()
-        raise
+        session.connection(execution_options={WRITE_OPTION: True})
+        try:
+            yield session
+            session.commit()
+        except BaseException:
+            session.rollback()
+            raise
+    finally:
+        if lock is not None:
+            lock.release()
 
 
 def is_retryable(error: BaseException) -> bool:
-    """Whether a failed write may be run again unchanged: lock timeouts and serialization."""
+    """Whether a failed write may be run again at once: lost races and serialization failures.
+
+    SQLite's "database is locked" is not: it comes after the whole busy timeout, and waiting that
+    long again would be the 30-second hang participants must never see (see `is_unavailable`).
+    """
     if isinstance(error, RetryTransaction):
-        return True
-    if isinstance(error, OperationalError) and "locked" in str(error.orig).lower():
         return True
     if isinstance(error, DBAPIError):
         sqlstate = getattr(error.orig, "sqlstate", None)
@@ -126,6 +189,18 @@ def run_write(session: Session, work: Callable[[Session], T], *, attempts: int =
     raise AssertionError("unreachable")  # pragma: no cover
 
 
+def is_unavailable(error: BaseException) -> bool:
+    """Whether an error means "the database cannot serve us now" (locked too long, gone, pool
+    exhausted) rather than a bug: such requests are answered 503 + Retry-After."""
+    from sqlalchemy.exc import TimeoutError as PoolTimeout
+
+    if isinstance(error, PoolTimeout):
+        return True
+    if isinstance(error, OperationalError):
+        return True  # lock timeouts, refused or dropped connections, server shutting down
+    return isinstance(error, DBAPIError) and bool(getattr(error, "connection_invalidated", False))
+
+
 def database_reachable(engine: Engine) -> bool:
     """True when a trivial query succeeds (used by /healthz)."""
     try:
@@ -134,3 +209,104 @@ def database_reachable(engine: Engine) -> bool:
         return True
     except Exception:
         return False
+
+
+# /healthz reuses the answer of a check this recent.
+HEALTH_REUSE_SECONDS = 0.5
+
+
+class _Limiters:
+    """Per event loop: the first-come-first-served queue for database threads, the threads
+    themselves (own tokens, so static files and other thread-pool users never delay them), and
+    two threads reserved for /healthz, with its last answer."""
+
+    def __init__(self, threads: int) -> None:
+        self.queue = anyio.CapacityLimiter(threads)
+        self.threads = anyio.CapacityLimiter(threads)
+        self.health = anyio.CapacityLimiter(2)
+        self.health_check: asyncio.Future[bool] | None = None
+        self.health_ok = False
+        self.health_checked_at = float("-inf")
+
+
+class Database:
+    """The web app's access to the database: one session per request, on a bounded set of threads.
+
+    Why not FastAPI's per-dependency sessions: every synchronous dependency and the route body
+    are separate thread-pool hops, and a session opened in the first one kept its connection
+    across all of them (and across waits for the next hop), so ~60 simultaneous arrivals
+    exhausted the pool and everyone waited its 30 s timeout. Here the whole database part of a
+    request is one function run in one thread hop; the connection is taken when that function
+    first queries and given back when it returns.
+    """
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.engine = make_engine(settings)
+        self.sessions = make_session_factory(self.engine)
+        # A separate small engine for /healthz with short timeouts: it must answer while the
+        # request threads are all busy, and quickly say 503 when the database is gone.
+        self.health_engine = make_engine(settings, pool_size=2, timeout_seconds=settings.health_timeout_seconds)
+        self._limiters: dict[int, _Limiters] = {}
+
+    def _limiters_of_this_loop(self) -> _Limiters:
+        # anyio primitives belong to one event loop; a server has one, tests may make several.
+        loop = id(asyncio.get_running_loop())
+        if loop not in self._limiters:
+            self._limiters[loop] = _Limiters(self.settings.db_threads)
+        return self._limiters[loop]
+
+    async def run(self, work: Callable[..., T], /, **kwargs: Any) -> T:
+        """`work(session, **kwargs)` in a database thread with a session of its own.
+
+        Waits at most `db_queue_timeout_seconds` for a thread, first come first served; then
+        `DatabaseBusy`. A database that is locked or unreachable is `DatabaseBusy` too.
+        """
+        limiters = self._limiters_of_this_loop()
+        with anyio.move_on_after(self.settings.db_queue_timeout_seconds) as waited:
+            await limiters.queue.acquire()
+        if waited.cancelled_caught:
+            raise DatabaseBusy()
+        try:
+            # Not cancellable once started: a write that committed is always answered as such.
+            return await anyio.to_thread.run_sync(functools.partial(self._in_session, work, kwargs),
+                                                  limiter=limiters.threads)
+        finally:
+            limiters.queue.release()
+
+    def _in_session(self, work: Callable[..., T], kwargs: dict[str, Any]) -> T:
+        try:
+            with self.sessions() as session:
+                return work(session, **kwargs)
+        except Exception as error:
+            if is_unavailable(error):
+                raise DatabaseBusy() from error
+            raise
+
+    async def healthy(self) -> bool:
+        """Whether the database answered a trivial query within `health_timeout_seconds`.
+
+        One check at a time and its answer reused for `HEALTH_REUSE_SECONDS`: under load a
+        thousand /healthz requests cost one query, and each answers within the timeout.
+        """
+        state = self._limiters_of_this_loop()
+        if time.monotonic() - state.health_checked_at < HEALTH_REUSE_SECONDS:
+            return state.health_ok
+        if state.health_check is None or state.health_check.done():
+            state.health_check = asyncio.ensure_future(self._check_health(state))
+        try:
+            return await asyncio.wait_for(asyncio.shield(state.health_check), self.settings.health_timeout_seconds)
+        except TimeoutError:
+            return False
+
+    async def _check_health(self, state: _Limiters) -> bool:
+        ok = False
+        with anyio.move_on_after(self.settings.health_timeout_seconds):
+            ok = await anyio.to_thread.run_sync(database_reachable, self.health_engine, limiter=state.health,
+                                                abandon_on_cancel=True)
+        state.health_ok, state.health_checked_at = ok, time.monotonic()
+        return ok
+
+    def dispose(self) -> None:
+        self.engine.dispose()
+        self.health_engine.dispose()

@@ -1,47 +1,72 @@
-"""FastAPI dependencies, as `Annotated` aliases the routes take as parameters.
+"""FastAPI dependencies and the participant cookies, as the routes use them.
 
-"Load or 404" lives here once: a route that names `StudyDep`, `ParticipantDep` or
-`AssignmentDep` gets the row or never runs, and the participant's form token is checked by
-`ParticipantFormDep` before any route body can write.
+None of these touches the database: a dependency that queried would be a thread-pool hop of
+its own, holding a connection while the request waits for the next hop (the launch-day pool
+exhaustion). The routes reach the database through `DatabaseDep` once per request.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Annotated
 
-from fastapi import Depends, Path, Request
-from sqlalchemy import select
+from fastapi import Depends, Request
+from fastapi.responses import Response
 from sqlalchemy.orm import Session
 
 from app.config import Settings
-from app.errors import Forbidden, NotFound
-from app.models import Assignment, Participant, Study
-from app.security import check_form_token
+from app.db import Database
+from app.ratelimit import RateLimit
 
 VISITOR_COOKIE = "explicable_visitor"
+COOKIE_MAX_AGE = 60 * 60 * 24 * 90
 
 
 def participant_cookie(slug: str) -> str:
     return f"explicable_p_{slug}"
 
 
-class NoSession(Forbidden):
-    """No participant session for this study in this browser; GET pages redirect to the link."""
+@dataclass
+class Limits:
+    """The per-address limits of one server process (see `app.ratelimit`)."""
 
-    title = "Session not found"
+    new_participants: RateLimit
+    resume_failures: RateLimit
 
-    def __init__(self, slug: str) -> None:
-        super().__init__("Your session for this study was not found. Open your study link again to continue.")
-        self.slug = slug
+    @classmethod
+    def of(cls, settings: Settings) -> Limits:
+        window = settings.new_participants_window_minutes * 60
+        return cls(
+            new_participants=RateLimit(
+                settings.new_participants_per_address, window,
+                "Too many new participants came from your network address in a short time. Please try "
+                "again later; if your whole lab shares one address, ask the researcher to raise the limit."),
+            resume_failures=RateLimit(
+                10, 15 * 60, "Too many attempts with resume codes from your network address. Wait a few "
+                "minutes, then enter the code exactly as your study pages show it."),
+        )
 
 
-def get_settings(request: Request) -> Settings:
+# `async def` although they await nothing: FastAPI runs a plain `def` dependency in the thread
+# pool, one hop (and a wait for a free thread) per dependency per request.
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
+async def get_database(request: Request) -> Database:
+    return request.app.state.db
+
+
+async def get_limits(request: Request) -> Limits:
+    return request.app.state.limits
+
+
 def get_session(request: Request) -> Iterator[Session]:
-    session: Session = request.app.state.session_factory()
+    """A session for the whole request. Legacy, kept so routes written against it still run:
+    it holds its connection across every thread-pool hop of the request. New routes use
+    `DatabaseDep` (`await db.run(service, ...)`), which the participant routes do."""
+    session: Session = request.app.state.db.sessions()
     try:
         yield session
     finally:
@@ -50,49 +75,26 @@ def get_session(request: Request) -> Iterator[Session]:
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 SessionDep = Annotated[Session, Depends(get_session)]
+DatabaseDep = Annotated[Database, Depends(get_database)]
+LimitsDep = Annotated[Limits, Depends(get_limits)]
 
 
-def get_study(slug: Annotated[str, Path(max_length=100)], session: SessionDep) -> Study:
-    study = session.scalar(select(Study).where(Study.slug == slug))
-    if study is None:
-        raise NotFound(f"There is no study called {slug!r}. Check the link you were given.")
-    return study
+def session_token(request: Request, slug: str) -> str | None:
+    """The participant session cookie of this study, as sent (checked by the services)."""
+    return request.cookies.get(participant_cookie(slug))
 
 
-StudyDep = Annotated[Study, Depends(get_study)]
+def client_address(request: Request) -> str:
+    """The client's address (behind a trusted proxy, uvicorn's proxy headers have set it)."""
+    return request.client.host if request.client else "unknown"
 
 
-def get_participant(request: Request, study: StudyDep, session: SessionDep) -> Participant:
-    token = request.cookies.get(participant_cookie(study.slug))
-    participant = session.scalar(select(Participant).where(Participant.session_token == token)) if token else None
-    if participant is None or participant.study_id != study.id:
-        raise NoSession(study.slug)
-    return participant
+def set_cookie(response: Response, settings: Settings, name: str, value: str, *, path: str = "/") -> None:
+    """HttpOnly, SameSite=Lax, and Secure whenever ENVIRONMENT=production: behind a TLS proxy the
+    request itself arrives over plain HTTP, so its scheme cannot decide."""
+    response.set_cookie(name, value, max_age=COOKIE_MAX_AGE, path=path, httponly=True, samesite="lax",
+                        secure=settings.is_production)
 
 
-ParticipantDep = Annotated[Participant, Depends(get_participant)]
-
-
-async def check_participant_form(request: Request, participant: ParticipantDep, settings: SettingsDep) -> Participant:
-    """The form's token must have been issued for this participant's session, and be fresh."""
-    form = await request.form()
-    token = form.get("csrf")
-    check_form_token(settings.secret_key, participant.session_token, token if isinstance(token, str) else None,
-                     max_age=settings.csrf_max_age_seconds)
-    return participant
-
-
-ParticipantFormDep = Annotated[Participant, Depends(check_participant_form)]
-
-
-def get_assignment(assignment_id: Annotated[int, Path(ge=1)], participant: ParticipantDep,
-                   session: SessionDep) -> Assignment:
-    assignment = session.get(Assignment, assignment_id)
-    if assignment is None:
-        raise NotFound("This plan does not exist.")
-    if assignment.participant_id != participant.id:
-        raise Forbidden("This plan was assigned to another participant; you can only answer your own.")
-    return assignment
-
-
-AssignmentDep = Annotated[Assignment, Depends(get_assignment)]
+def set_participant_cookie(response: Response, settings: Settings, slug: str, token: str) -> None:
+    set_cookie(response, settings, participant_cookie(slug), token, path=f"/s/{slug}")

@@ -60,3 +60,45 @@ class InvalidInput(AppError):
 class StudyUnavailable(AppError):
     status_code = 410
     title = "Study not available"
+
+
+class NoSession(Forbidden):
+    """No participant session for this study in this browser; GET pages redirect to the link."""
+
+    title = "Session not found"
+
+    def __init__(self, slug: str) -> None:
+        super().__init__("Your session for this study was not found. Open your study link again to continue.")
+        self.slug = slug
+
+
+class PayloadTooLarge(AppError):
+    status_code = 413
+    title = "Request too large"
+
+
+class TooManyRequests(AppError):
+    """A per-address limit was reached (new participants, resume attempts)."""
+
+    status_code = 429
+    title = "Too many attempts"
+
+    def __init__(self, message: str, *, retry_after: int) -> None:
+        super().__init__(message)
+        self.retry_after = retry_after
+
+
+class DatabaseBusy(AppError):
+    """The database could not take the request in time (saturated, locked or not answering).
+
+    Answered at once with 503 and `Retry-After` rather than after a long wait: nothing of the
+    request was written, and the same form can be sent again.
+    """
+
+    status_code = 503
+    title = "Busy, please retry"
+    retry_after = 2
+
+    def default_message(self) -> str:
+        return ("The study server is very busy right now and did not save this request. Nothing was lost: "
+                "wait a few seconds and try again (reload the page or press the button again).")

@@ -29,6 +29,8 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
+from app.clock import utcnow as utcnow  # re-exported: callers import it from here
+
 NAMING = {
     "ix": "ix_%(column_0_label)s",
     "uq": "uq_%(table_name)s_%(column_0_N_name)s",
@@ -36,11 +38,6 @@ NAMING = {
     "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
     "pk": "pk_%(table_name)s",
 }
-
-
-def utcnow() -> datetime:
-    """Now, timezone-aware UTC: the only clock the platform stores."""
-    return datetime.now(UTC)
 
 
 class UTCDateTime(TypeDecorator[datetime]):
@@ -171,6 +168,7 @@ class Participant(Base):
     __tablename__ = "participants"
     __table_args__ = (
         UniqueConstraint("study_id", "external_id"),
+        UniqueConstraint("study_id", "resume_code"),
         CheckConstraint("phase IN ('train', 'test')", name="phase"),
         CheckConstraint(
             "stage IN ('instructions', 'labelling', 'questionnaire', 'completed', 'no_places')",
@@ -187,6 +185,9 @@ class Participant(Base):
     prolific_session_id: Mapped[str | None] = mapped_column(String(200))
     # Bearer secret kept in the participant's cookie; form tokens are bound to it.
     session_token: Mapped[str] = mapped_column(String(64), unique=True)
+    # What the participant types to continue on another device (shown on every page): a PID
+    # alone, which anyone may know, never opens a session (migration 0003).
+    resume_code: Mapped[str | None] = mapped_column(String(16))
     seed: Mapped[int] = mapped_column(Integer)
     phase: Mapped[str] = mapped_column(String(10))
     stage: Mapped[str] = mapped_column(String(20), default="instructions")

@@ -24,6 +24,29 @@ def new_secret() -> str:
     return secrets.token_urlsafe(TOKEN_BYTES)
 
 
+# Resume codes avoid look-alike characters (0/O, 1/I/L): people copy them from one screen to
+# another. 8 characters of 31 give 31**8 ~ 8.5e11 codes; guesses are rate-limited per address.
+RESUME_ALPHABET = "ABCDEFGHJKMNPQRSTUVWXYZ23456789"
+RESUME_LENGTH = 8
+
+
+def new_resume_code() -> str:
+    """A fresh resume code, stored without the dash that `format_resume_code` shows."""
+    return "".join(secrets.choice(RESUME_ALPHABET) for _ in range(RESUME_LENGTH))
+
+
+def normalize_resume_code(typed: str) -> str | None:
+    """What a participant typed ("abcd-efgh", " ABCD EFGH ") as stored, or None if it cannot be one."""
+    code = "".join(ch for ch in typed.upper() if ch not in " -")
+    if len(code) != RESUME_LENGTH or any(ch not in RESUME_ALPHABET for ch in code):
+        return None
+    return code
+
+
+def format_resume_code(code: str) -> str:
+    return f"{code[:4]}-{code[4:]}"
+
+
 def _mac(secret_key: str, subject: str, issued: int) -> str:
     digest = hmac.new(secret_key.encode(), f"csrf|{subject}|{issued}".encode(), hashlib.sha256).digest()
     return base64.urlsafe_b64encode(digest).rstrip(b"=").decode()

@@ -70,11 +70,17 @@ def _file_hash(path: str) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:10]
 
 
+@lru_cache(maxsize=512)
+def file_version(name: str) -> str:
+    """The content hash of static file `name` ("missing" if there is none); computed once per
+    process (a deploy restarts the server)."""
+    path = project_root() / "static" / name
+    return _file_hash(str(path)) if path.is_file() else "missing"
+
+
 def static_url(name: str) -> str:
     """`/static/<name>?v=<content hash>`: browsers cache assets forever and still see updates."""
-    path = project_root() / "static" / name
-    version = _file_hash(str(path)) if path.is_file() else "missing"
-    return f"/static/{name}?v={version}"
+    return f"/static/{name}?v={file_version(name)}"
 
 
 def is_htmx(request: Request) -> bool:

@@ -14,3 +14,11 @@ def ipc_dir() -> Path:
     if not ipc_available():
         pytest.skip(IPC_MISSING)
     return IPC_DIR
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # type: ignore[no-untyped-def]
+    """Say plainly when the PostgreSQL half of the database tests did not run."""
+    skipped = terminalreporter.stats.get("skipped", [])
+    if any("PostgreSQL not reachable" in str(getattr(r, "longrepr", "")) for r in skipped):
+        terminalreporter.write_sep("!", "PostgreSQL at 127.0.0.1:5432 did not answer: the database tests ran on "
+                                        "SQLite only", yellow=True)

@@ -20,12 +20,13 @@ from app.cli.options import JsonOption
 def serve(
     host: Annotated[str | None, typer.Option(help="Address to listen on (default HOST, 127.0.0.1).")] = None,
     port: Annotated[int | None, typer.Option(help="Port (default PORT, 8000).")] = None,
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Server processes (see the README's load figures).")] = 1,
+    access_log: Annotated[bool, typer.Option(help="Log every request (off under heavy load saves CPU).")] = True,
     json_output: JsonOption = False,
 ) -> None:
     """Serve the study platform (the database must be migrated: `explicable db upgrade`)."""
     import uvicorn
 
-    from app.main import create_app
     from app.migrate import migration_status
 
     settings = load_settings()
@@ -37,7 +38,13 @@ def serve(
     host = host or settings.host
     port = port or settings.port
     if json_output:
-        print_json({"url": f"http://{host}:{port}/", "database": redact(settings.database_url)})
+        print_json({"url": f"http://{host}:{port}/", "database": redact(settings.database_url), "workers": workers})
     else:
-        typer.echo(f"Explicable on http://{host}:{port}/ (database {redact(settings.database_url)})")
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", proxy_headers=True)
+        typer.echo(f"Explicable on http://{host}:{port}/ (database {redact(settings.database_url)}, "
+                   f"{workers} worker{'s' if workers > 1 else ''})")
+    # Each worker process builds the app from the same environment (app.main:factory).
+    uvicorn.run("app.main:factory", factory=True, host=host, port=port, workers=workers, log_level="info",
+                access_log=access_log, proxy_headers=True,
+                # Longer than uvicorn's 5 s: a participant's next form comes within seconds, and a
+                # connection closed just as it is reused fails that request in the browser.
+                timeout_keep_alive=30)

@@ -55,8 +55,11 @@ def local_server(folder: Path, *, studies: Sequence[Path] = (), env: dict[str, s
     """Migrate a new SQLite file in `folder`, import `studies`, serve until the block ends."""
     folder.mkdir(parents=True, exist_ok=True)
     database_url = f"sqlite:///{folder / 'explicable.db'}"
+    # Every simulated participant and test browser comes from 127.0.0.1: the per-address limit
+    # of new participants is off, as in a lab behind one address.
     env = {**os.environ, "DATABASE_URL": database_url, "ENVIRONMENT": "test",
-           "SECRET_KEY": "local-server-" + os.urandom(16).hex(), **(env or {})}
+           "SECRET_KEY": "local-server-" + os.urandom(16).hex(), "NEW_PARTICIPANTS_PER_ADDRESS": "0",
+           **(env or {})}
     cli(env, "db", "upgrade", cwd=cwd)
     if studies:
         cli(env, "study", "import", *(str(s) for s in studies), cwd=cwd)

@@ -3,39 +3,44 @@
 Every action is a plain HTML form POST that works without JavaScript (and that a program can
 drive); htmx and static/js/plan.js only enhance it. Every POST answers after its one transaction
 committed: a 303 to the next page for a plain form, a small fragment or JSON for htmx/fetch.
+
+Routes only route: each reads and checks what the request carried (form fields, numbers, the
+form token) on the event loop, makes one `await db.run(service, ...)` call, where the services
+query and write in one session, and renders the typed view it gets back. Pages answer GET and
+HEAD.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import APIRouter, Form, Query, Request
+from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, RedirectResponse, Response
-from sqlalchemy import select
-from sqlalchemy.orm import Session
 
-from app.config import project_root
-from app.db import run_write
+from app.clock import utcnow
+
 from app.deps import (
     VISITOR_COOKIE,
-    AssignmentDep,
-    ParticipantDep,
-    ParticipantFormDep,
-    SessionDep,
+    DatabaseDep,
+    LimitsDep,
     SettingsDep,
-    StudyDep,
-    participant_cookie,
+    client_address,
+    session_token,
+    set_cookie,
+    set_participant_cookie,
 )
 from app.errors import InvalidInput
-from app.models import Assignment, Label, Participant, StepShown, Study, StudyVersion, utcnow
+from app.forms import optional_whole_number, query_fields, read_form, whole_number
 from app.schemas import LabelSaved, StepShownAck
-from app.security import anonymous_id, check_form_token, issue_form_token, new_secret
-from app.services import flow, offer
-from app.services.phase import phase_view
-from app.services.wording import describe_action, describe_atom, phrase_order
+from app.security import anonymous_id, check_form_token, format_resume_code, issue_form_token, new_secret
+from app.services import participant_actions as actions
+from app.services import participant_pages as pages
+from app.services.flow import ProlificParams, parse_label_value
+from app.services.views import ConsentPage, Entered, ParticipantView, Redirect
 from app.templating import is_htmx, render
 
 router = APIRouter()
+PAGE = ["GET", "HEAD"]
 
 
 def _wants_json(request: Request) -> bool:
@@ -46,333 +51,240 @@ def _see_other(url: str) -> RedirectResponse:
     return RedirectResponse(url, status_code=303)
 
 
-def current_url(session: Session, study: Study, participant: Participant) -> str:
-    """Where this participant is in the study: the page to resume on."""
-    base = f"/s/{study.slug}"
-    if participant.stage == "instructions":
-        return f"{base}/instructions"
-    if participant.stage == "labelling":
-        next_id = session.scalar(
-            select(Assignment.id).where(Assignment.participant_id == participant.id, Assignment.status == "active")
-            .order_by(Assignment.position, Assignment.id).limit(1)
-        )
-        if next_id is not None:
-            return f"{base}/plans/{next_id}"
-    if participant.stage == "questionnaire":
-        return f"{base}/questionnaire"
-    if participant.stage == "no_places":
-        return f"{base}/full"
-    return f"{base}/done"
-
-
-def _set_participant_cookie(response: Response, request: Request, study: Study, participant: Participant) -> None:
-    response.set_cookie(participant_cookie(study.slug), participant.session_token, max_age=60 * 60 * 24 * 90,
-                        path=f"/s/{study.slug}", httponly=True, samesite="lax",
-                        secure=request.url.scheme == "https")
-
-
-def _version(session: Session, participant: Participant) -> StudyVersion:
-    version = session.get(StudyVersion, participant.study_version_id)
-    assert version is not None
-    return version
-
-
-def _progress(session: Session, participant: Participant) -> dict[str, int]:
-    assignments = session.scalars(select(Assignment).where(Assignment.participant_id == participant.id)).all()
-    positions = {a.position for a in assignments if a.status != "lapsed"}
-    done = {a.position for a in assignments if a.status == "completed"}
-    return {"total": len(positions), "done": len(done)}
-
-
-def _page(request: Request, settings: Any, participant: Participant, template: str,
+def _page(request: Request, settings: SettingsDep, participant: ParticipantView, template: str,
           context: dict[str, Any], *, status_code: int = 200, block: str | None = None) -> Response:
+    """A participant's page, with a fresh form token bound to their session and their resume code."""
     token = issue_form_token(settings.secret_key, participant.session_token)
-    return render(request, template, {"csrf": token, "participant": participant, **context},
+    code = format_resume_code(participant.resume_code) if participant.resume_code else None
+    return render(request, template, {"csrf": token, "participant": participant, "resume_code": code, **context},
                   status_code=status_code, block=block)
+
+
+def _entered(settings: SettingsDep, entered: Entered) -> Response:
+    response = _see_other(entered.next_url)
+    set_participant_cookie(response, settings, entered.slug, entered.session_token)
+    return response
+
+
+def _form_token(request: Request, settings: SettingsDep, slug: str, fields: dict[str, str]) -> str | None:
+    """Check the form's token against this browser's session cookie before any database work:
+    the token is an HMAC of the cookie, so a forged or foreign form never reaches a thread."""
+    token = session_token(request, slug)
+    check_form_token(settings.secret_key, token, fields.get("csrf"), max_age=settings.csrf_max_age_seconds)
+    return token
+
+
+def _assignment_id(raw: str) -> int:
+    return whole_number(raw, "assignment id")
 
 
 # --- landing and study link -------------------------------------------------------------------
 
 
-@router.get("/")
-def landing(request: Request, session: SessionDep) -> Response:
-    return render(request, "landing.html", {"studies": offer.offered_studies(session, now=utcnow())})
+@router.api_route("/", methods=PAGE)
+async def landing(request: Request, db: DatabaseDep) -> Response:
+    return render(request, "landing.html", {"studies": await db.run(pages.landing, now=utcnow())})
 
 
-@router.get("/s/{slug}")
-def study_link(
-    request: Request, study: StudyDep, session: SessionDep, settings: SettingsDep,
-    prolific_pid: Annotated[str | None, Query(alias="PROLIFIC_PID", max_length=200)] = None,
-    prolific_study: Annotated[str | None, Query(alias="STUDY_ID", max_length=200)] = None,
-    prolific_session: Annotated[str | None, Query(alias="SESSION_ID", max_length=200)] = None,
-) -> Response:
-    """The study link. A known participant (by PROLIFIC_PID, else by this browser's cookie)
-    resumes where they left off; anyone else sees the consent page."""
-    prolific = flow.ProlificParams.parse(prolific_pid, prolific_study, prolific_session)
-    participant = None
-    if prolific.pid is not None:
-        participant = flow.find_participant(session, study, prolific.pid)
-    else:
-        token = request.cookies.get(participant_cookie(study.slug))
-        if token:
-            participant = session.scalar(select(Participant).where(Participant.session_token == token,
-                                                                   Participant.study_id == study.id))
-    if participant is not None:
-        response = _see_other(current_url(session, study, participant))
-        _set_participant_cookie(response, request, study, participant)
-        return response
-    version = flow.latest_version(session, study)
-    offered = offer.study_offer(session, study=study, now=utcnow())
-    if not offered.offered:
-        return render(request, "message.html", {"title": offered.visitor_title, "message": offered.visitor_message},
+@router.api_route("/s/{slug}", methods=PAGE)
+async def study_link(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    """The study link. This browser's own participant resumes where they left off; anyone else,
+    PROLIFIC_PID or not, sees the consent page (the answer is the same whether the PID is known)."""
+    query = query_fields(request)
+    prolific = ProlificParams.parse(query.get("PROLIFIC_PID"), query.get("STUDY_ID"), query.get("SESSION_ID"))
+    found = await db.run(pages.study_link, slug=slug, token=session_token(request, slug), now=utcnow())
+    if isinstance(found, Redirect):
+        return _see_other(found.url)
+    if not isinstance(found, ConsentPage):  # not offered: closed, between phases, full
+        return render(request, "message.html", {"title": found.visitor_title, "message": found.visitor_message},
                       status_code=410)
-    visitor = request.cookies.get(VISITOR_COOKIE) or new_secret()
+    visitor = request.cookies.get(VISITOR_COOKIE)
+    if not pages.valid_token(visitor):
+        visitor = new_secret()
     response = render(request, "consent.html", {
-        "study": study, "version": version, "phase": offered.phase, "prolific": prolific,
+        "study": found.study, "version": found.version, "phase": found.phase, "prolific": prolific,
         "csrf": issue_form_token(settings.secret_key, visitor),
     })
-    response.set_cookie(VISITOR_COOKIE, visitor, max_age=60 * 60 * 24 * 90, httponly=True, samesite="lax",
-                        secure=request.url.scheme == "https")
+    set_cookie(response, settings, VISITOR_COOKIE, visitor)
     return response
 
 
 @router.post("/s/{slug}/consent")
-def give_consent(
-    request: Request, study: StudyDep, session: SessionDep, settings: SettingsDep,
-    csrf: Annotated[str, Form()] = "",
-    decision: Annotated[str, Form()] = "",
-    prolific_pid: Annotated[str | None, Form(alias="PROLIFIC_PID", max_length=200)] = None,
-    prolific_study: Annotated[str | None, Form(alias="STUDY_ID", max_length=200)] = None,
-    prolific_session: Annotated[str | None, Form(alias="SESSION_ID", max_length=200)] = None,
-) -> Response:
+async def give_consent(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep,
+                       limits: LimitsDep) -> Response:
+    fields = await read_form(request)
     visitor = request.cookies.get(VISITOR_COOKIE)
-    check_form_token(settings.secret_key, visitor, csrf, max_age=settings.csrf_max_age_seconds)
-    prolific = flow.ProlificParams.parse(prolific_pid, prolific_study, prolific_session)
+    check_form_token(settings.secret_key, visitor, fields.get("csrf"), max_age=settings.csrf_max_age_seconds)
+    assert visitor is not None  # check_form_token refused a missing visitor
+    prolific = ProlificParams.parse(fields.get("PROLIFIC_PID"), fields.get("STUDY_ID"), fields.get("SESSION_ID"))
+    decision = fields.get("decision", "")
     if decision == "decline":
         return render(request, "message.html", {"title": "You chose not to take part",
                       "message": "Nothing about you was stored. You can close this tab; if you came from "
                                  "Prolific, please return the study there."})
     if decision != "consent":
         raise InvalidInput("Choose whether you consent to take part.")
-    assert visitor is not None  # check_form_token refused a missing visitor
-    external_id = prolific.pid or anonymous_id(visitor)
-    now = utcnow()
-    participant = run_write(session, lambda s: flow.consent(
-        s, study_id=study.id, external_id=external_id, prolific=prolific,
-        user_agent=request.headers.get("user-agent"), now=now))
-    response = _see_other(current_url(session, study, participant))
-    _set_participant_cookie(response, request, study, participant)
+    address = client_address(request)
+    limits.new_participants.check(address)
+    try:
+        entered = await db.run(
+            actions.give_consent, slug=slug, token=session_token(request, slug), external_id=prolific.pid or anonymous_id(visitor),
+            anonymous=prolific.pid is None, prolific=prolific, user_agent=request.headers.get("user-agent"),
+            now=utcnow())
+    except actions.ResumeNeeded:
+        limits.resume_failures.record(address)
+        return render(request, "resume.html", {"slug": slug, "csrf": issue_form_token(settings.secret_key, visitor),
+                                               "already": True})
+    if entered.created:
+        limits.new_participants.record(address)
+    return _entered(settings, entered)
+
+
+@router.api_route("/s/{slug}/resume", methods=PAGE)
+async def resume_form(request: Request, slug: str, settings: SettingsDep) -> Response:
+    visitor = request.cookies.get(VISITOR_COOKIE)
+    if not pages.valid_token(visitor):
+        visitor = new_secret()
+    response = render(request, "resume.html", {"slug": slug, "csrf": issue_form_token(settings.secret_key, visitor),
+                                               "already": False})
+    set_cookie(response, settings, VISITOR_COOKIE, visitor)
     return response
+
+
+@router.post("/s/{slug}/resume")
+async def resume(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep, limits: LimitsDep) -> Response:
+    """Continue on this device with the resume code the participant's pages show."""
+    fields = await read_form(request)
+    check_form_token(settings.secret_key, request.cookies.get(VISITOR_COOKIE), fields.get("csrf"),
+                     max_age=settings.csrf_max_age_seconds)
+    address = client_address(request)
+    limits.resume_failures.check(address)
+    try:
+        entered = await db.run(actions.resume, slug=slug, typed_code=fields.get("code", ""))
+    except InvalidInput:
+        limits.resume_failures.record(address)
+        raise
+    return _entered(settings, entered)
 
 
 # --- instructions ------------------------------------------------------------------------------
 
 
-@router.get("/s/{slug}/instructions")
-def instructions(request: Request, study: StudyDep, participant: ParticipantDep, session: SessionDep,
-                 settings: SettingsDep) -> Response:
-    if participant.stage != "instructions":
-        return _see_other(current_url(session, study, participant))
-    version = _version(session, participant)
-    return _page(request, settings, participant, "instructions.html", {
-        "study": study, "version": version, "phase": phase_view(session, version=version, phase=participant.phase)})
+@router.api_route("/s/{slug}/instructions", methods=PAGE)
+async def instructions(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    found = await db.run(pages.instructions_page, slug=slug, token=session_token(request, slug))
+    if isinstance(found, Redirect):
+        return _see_other(found.url)
+    return _page(request, settings, found.participant, "instructions.html",
+                 {"study": found.study, "version": found.version, "phase": found.phase})
 
 
 @router.post("/s/{slug}/start")
-def start(study: StudyDep, participant: ParticipantFormDep, session: SessionDep) -> Response:
-    now = utcnow()
-    run_write(session, lambda s: flow.start(s, participant, now))
-    return _see_other(current_url(session, study, participant))
+async def start(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    token = _form_token(request, settings, slug, await read_form(request))
+    found = await db.run(actions.start, slug=slug, token=token, now=utcnow(), idle_minutes=settings.slot_idle_minutes)
+    return _see_other(found.url)
 
 
 # --- plans -------------------------------------------------------------------------------------
 
 
-def _predicate(atom: str) -> str:
-    return atom.strip("()").split(" ", 1)[0]
-
-
-def renderer_name(version: StudyVersion) -> str:
-    """The study's renderer if static/js/renderers/ has it, else the generic one."""
-    name = str(version.settings.get("renderer") or "generic")
-    known = name.isidentifier() and (project_root() / "static" / "js" / "renderers" / f"{name}.js").is_file()
-    return name if known else "generic"
-
-
-def _plan_context(session: Session, study: Study, participant: Participant, assignment: Assignment,
-                  focus_step: int | None) -> dict[str, Any]:
-    version = _version(session, participant)
-    plan = assignment.plan
-    renderer = renderer_name(version)
-    shown = {r.step: r for r in session.scalars(select(StepShown).where(StepShown.assignment_id == assignment.id))}
-    labels = {r.step: r.value for r in session.scalars(select(Label).where(Label.assignment_id == assignment.id))}
-    frames = plan.animation["steps"]
-    # Facts no action changes (the road map) go in a folded list; older imports lack "fluents".
-    fluents = set(plan.animation.get("fluents") or {_predicate(a) for a in plan.animation["initial"]})
-    rows = [{
-        "step": k, "action": frame["action"], "words": describe_action(frame["action"]),
-        "shown": k in shown, "label": labels.get(k),
-        "added": [describe_atom(a, renderer) for a in frame["added"]],
-        "deleted": [describe_atom(a, renderer) for a in frame["deleted"]],
-    } for k, frame in enumerate(frames, start=1)]
-    next_unshown = next((r["step"] for r in rows if not r["shown"]), None)
-    progress = _progress(session, participant)
-    positions = sorted(set(session.scalars(select(Assignment.position).where(
-        Assignment.participant_id == participant.id, Assignment.status != "lapsed"))))
-    position = positions.index(assignment.position) + 1 if assignment.position in positions else None
-    return {
-        "study": study, "version": version, "assignment": assignment, "plan": plan, "rows": rows,
-        "renderer": renderer, "next_unshown": next_unshown, "progress": progress, "position": position,
-        "focus_step": focus_step,
-        "initial_words": [describe_atom(a, renderer) for a in sorted(
-            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(renderer))],
-        "static_words": [describe_atom(a, renderer) for a in plan.animation["initial"]
-                         if _predicate(a) not in fluents],
-        "goal_words": [describe_atom(a, renderer) for a in plan.animation["goal"]],
-        "all_labelled": all(r["label"] is not None for r in rows),
-        "player": {
-            "renderer": renderer, "initial": plan.animation["initial"], "goal": plan.animation["goal"],
-            "objects": plan.animation.get("objects", {}), "steps": frames,
-            "shown": sorted(shown), "labels": {str(k): v for k, v in labels.items()},
-            "urls": {"shown": f"/s/{study.slug}/plans/{assignment.id}/shown",
-                     "label": f"/s/{study.slug}/plans/{assignment.id}/labels"},
-            "plan": plan.key,
-        },
-    }
-
-
-@router.get("/s/{slug}/plans/{assignment_id}")
-def plan_page(request: Request, study: StudyDep, participant: ParticipantDep, assignment: AssignmentDep,
-              session: SessionDep, settings: SettingsDep,
-              step: Annotated[int | None, Query(ge=0, le=10_000)] = None) -> Response:
-    now = utcnow()
-    run_write(session, lambda s: flow.touch(s, participant, now))
-    session.refresh(assignment)
-    if assignment.status != "active":
-        return _see_other(current_url(session, study, participant))
-    context = _plan_context(session, study, participant, assignment, step)
-    return _page(request, settings, participant, "plan.html", context)
-
-
-def _check_plan_key(assignment: Assignment, key: str) -> None:
-    if key != assignment.plan.key:
-        raise InvalidInput(f"This form is for plan {key!r}, not for the plan at this address; reload the page.")
+@router.api_route("/s/{slug}/plans/{assignment_id}", methods=PAGE)
+async def plan_page(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
+                    settings: SettingsDep) -> Response:
+    query = query_fields(request)
+    step = optional_whole_number(query.get("step"), "step")
+    found = await db.run(pages.plan_page, slug=slug, token=session_token(request, slug),
+                         assignment_id=_assignment_id(assignment_id), focus_step=step)
+    if isinstance(found, Redirect):
+        return _see_other(found.url)
+    return _page(request, settings, found.participant, "plan.html", {"page": found, "study": found.study,
+                                                                     "version": found.version})
 
 
 @router.post("/s/{slug}/plans/{assignment_id}/shown")
-async def step_shown(request: Request, study: StudyDep, participant: ParticipantFormDep,
-                     assignment: AssignmentDep, session: SessionDep) -> Response:
-    """The animation showed a step. Without JavaScript this is the "show next step" button of the
-    plan form, so the labels ticked so far are saved in the same transaction."""
-    form = await request.form()
-    fields = {k: v for k, v in form.items() if isinstance(v, str)}
-    _check_plan_key(assignment, fields.get("plan", ""))
-    step = _int_field(fields, "step")
-    labels = flow.parse_plan_labels(fields, len(assignment.plan.steps))
-    now = utcnow()
-
-    def work(s: Session) -> None:
-        flow.record_shown(s, participant, assignment, step, now)
-        for labelled_step, value in sorted(labels.items()):
-            flow.record_label(s, participant, assignment, labelled_step, value, now)
-
-    run_write(session, work)
+async def step_shown(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
+                     settings: SettingsDep) -> Response:
+    """The animation showed a step (or, without JavaScript, "save labels and show the next step")."""
+    fields = await read_form(request)
+    token = _form_token(request, settings, slug, fields)
+    number = _assignment_id(assignment_id)
+    step = whole_number(fields.get("step"), "step")
+    found = await db.run(actions.step_shown, slug=slug, token=token, assignment_id=number,
+                         plan_key=fields.get("plan", ""), step=step, labels=fields, now=utcnow(),
+                         idle_minutes=settings.slot_idle_minutes)
     if is_htmx(request) or _wants_json(request):
         return JSONResponse(StepShownAck(step=step).model_dump())
-    return _see_other(f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
-
-
-def _int_field(fields: dict[str, str], name: str) -> int:
-    raw = fields.get(name, "")
-    if not raw.strip().isdigit():
-        raise InvalidInput(f"{name} must be a whole number.")
-    return int(raw)
+    return _see_other(found.url)
 
 
 @router.post("/s/{slug}/plans/{assignment_id}/labels")
-def save_label(request: Request, study: StudyDep, participant: ParticipantFormDep, assignment: AssignmentDep,
-               session: SessionDep, settings: SettingsDep, step: Annotated[int, Form()],
-               value: Annotated[str, Form()], plan: Annotated[str, Form()] = "") -> Response:
-    _check_plan_key(assignment, plan)
-    label_value = flow.parse_label_value(value)
-    now = utcnow()
-    label = run_write(session, lambda s: flow.record_label(s, participant, assignment, step, label_value, now))
+async def save_label(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
+                     settings: SettingsDep) -> Response:
+    fields = await read_form(request)
+    token = _form_token(request, settings, slug, fields)
+    number = _assignment_id(assignment_id)
+    step = whole_number(fields.get("step"), "step")
+    value = parse_label_value(fields.get("value"))
+    stored = await db.run(actions.save_label, slug=slug, token=token, assignment_id=number,
+                          plan_key=fields.get("plan", ""), step=step, value=value, now=utcnow(),
+                          idle_minutes=settings.slot_idle_minutes)
     if _wants_json(request):
-        return JSONResponse(LabelSaved(step=step, value=label.value).model_dump())
+        return JSONResponse(LabelSaved(step=stored.step, value=stored.value).model_dump())  # type: ignore[arg-type]
     if is_htmx(request):
-        return _page(request, settings, participant, "plan.html",
-                     {"row": {"step": step, "label": label.value}, "saved": True}, block="label_status")
-    return _see_other(f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
+        return render(request, "plan.html", {"row": {"step": stored.step, "label": stored.value}, "saved": True},
+                      block="label_status")
+    return _see_other(stored.next_url)
 
 
 @router.post("/s/{slug}/plans/{assignment_id}")
-async def submit_plan(request: Request, study: StudyDep, participant: ParticipantFormDep,
-                      assignment: AssignmentDep, session: SessionDep) -> Response:
-    form = await request.form()
-    fields = {k: v for k, v in form.multi_items() if isinstance(v, str)}
-    if len(fields) != len({k for k, _ in form.multi_items()}):
-        raise InvalidInput("Each action takes exactly one label.")
-    _check_plan_key(assignment, fields.get("plan", ""))
-    labels = flow.parse_plan_labels(fields, len(assignment.plan.steps))
-    now = utcnow()
-    run_write(session, lambda s: flow.submit_plan(s, participant, assignment, labels, now))
-    return _see_other(current_url(session, study, participant))
+async def submit_plan(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
+                      settings: SettingsDep) -> Response:
+    fields = await read_form(request)
+    token = _form_token(request, settings, slug, fields)
+    found = await db.run(actions.submit_plan, slug=slug, token=token, assignment_id=_assignment_id(assignment_id),
+                         plan_key=fields.get("plan", ""), labels=fields, now=utcnow(),
+                         idle_minutes=settings.slot_idle_minutes)
+    return _see_other(found.url)
 
 
 # --- questionnaire and completion --------------------------------------------------------------
 
 
-@router.get("/s/{slug}/questionnaire")
-def questionnaire(request: Request, study: StudyDep, participant: ParticipantDep, session: SessionDep,
-                  settings: SettingsDep) -> Response:
-    if participant.stage != "questionnaire":
-        return _see_other(current_url(session, study, participant))
-    version = _version(session, participant)
-    return _page(request, settings, participant, "questionnaire.html",
-                 {"study": study, "version": version, "questions": version.questionnaire,
-                  "progress": _progress(session, participant)})
+@router.api_route("/s/{slug}/questionnaire", methods=PAGE)
+async def questionnaire(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    found = await db.run(pages.questionnaire_page, slug=slug, token=session_token(request, slug))
+    if isinstance(found, Redirect):
+        return _see_other(found.url)
+    return _page(request, settings, found.participant, "questionnaire.html", {
+        "study": found.study, "version": found.version, "questions": found.version.questionnaire,
+        "progress": found.progress})
 
 
 @router.post("/s/{slug}/questionnaire")
-async def answer_questionnaire(request: Request, study: StudyDep, participant: ParticipantFormDep,
-                               session: SessionDep) -> Response:
-    form = await request.form()
-    keys = [k for k, _ in form.multi_items()]
-    if len(keys) != len(set(keys)):
-        raise InvalidInput("Each question takes exactly one answer.")
-    version = _version(session, participant)
-    answers = flow.parse_answers({k: v for k, v in form.items() if isinstance(v, str)}, version.questionnaire)
-    now = utcnow()
-    run_write(session, lambda s: flow.submit_questionnaire(s, participant, answers, now))
-    return _see_other(current_url(session, study, participant))
+async def answer_questionnaire(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    fields = await read_form(request)
+    token = _form_token(request, settings, slug, fields)
+    found = await db.run(actions.submit_questionnaire, slug=slug, token=token, fields=fields, now=utcnow())
+    return _see_other(found.url)
 
 
-def redirect_url(version: StudyVersion, code: str | None) -> str | None:
-    """The study's redirect URL, with `{code}` replaced by the completion code when present."""
-    url = version.settings.get("redirect_url")
-    if not url:
-        return None
-    return str(url).replace("{code}", code or "")
+@router.api_route("/s/{slug}/done", methods=PAGE)
+async def done(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    found = await db.run(pages.done_page, slug=slug, token=session_token(request, slug))
+    if isinstance(found, Redirect):
+        return _see_other(found.url)
+    return _page(request, settings, found.participant, "done.html", {
+        "study": found.study, "version": found.version, "code": found.code, "redirect": found.redirect})
 
 
-@router.get("/s/{slug}/done")
-def done(request: Request, study: StudyDep, participant: ParticipantDep, session: SessionDep,
-         settings: SettingsDep) -> Response:
-    if participant.stage != "completed":
-        return _see_other(current_url(session, study, participant))
-    version = _version(session, participant)
-    return _page(request, settings, participant, "done.html", {
-        "study": study, "version": version, "code": participant.completion_code,
-        "redirect": redirect_url(version, participant.completion_code),
-    })
-
-
-@router.get("/s/{slug}/full")
-def no_places(request: Request, study: StudyDep, participant: ParticipantDep, session: SessionDep) -> Response:
-    if participant.stage != "no_places":
-        return _see_other(current_url(session, study, participant))
-    return render(request, "message.html", {
-        "title": "No places left", "message": "Every plan of this study already has all the participants it "
-        "needs, so there is nothing left to label. Nothing was recorded for you. If you came from Prolific, "
-        "please return the study there. Thank you!"})
-
+@router.api_route("/s/{slug}/full", methods=PAGE)
+async def no_places(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+    """No plan had a free place when this participant started. Each visit checks again (the
+    page reloads itself), so they get in as soon as idle participants' places come free."""
+    found = await db.run(actions.recheck_places, slug=slug, token=session_token(request, slug), now=utcnow(),
+                         idle_minutes=settings.slot_idle_minutes)
+    if isinstance(found, Redirect):
+        return _see_other(found.url)
+    return _page(request, settings, found.participant, "no_places.html",
+                 {"study": found.study, "version": found.version})

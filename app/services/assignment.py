@@ -47,9 +47,13 @@ class AssignmentRules:
     lease_minutes: int
 
     @classmethod
-    def of(cls, version: StudyVersion, phase: str) -> AssignmentRules:
+    def of(cls, version: StudyVersion, phase: str, *, idle_minutes: int | None = None) -> AssignmentRules:
+        """The phase's rules; `idle_minutes` (the platform's `slot_idle_minutes`) caps the lease,
+        so a participant who stops showing steps gives the plans back soon."""
         s = phase_settings(version.settings, phase)
-        return cls(s.plans_per_participant, s.participants_per_plan, s.lease_minutes)
+        lease = s.lease_minutes
+        return cls(s.plans_per_participant, s.participants_per_plan,
+                   min(lease, idle_minutes) if idle_minutes else lease)
 
 
 def _slot_is_free(now: datetime):  # type: ignore[no-untyped-def]
@@ -141,16 +145,18 @@ def _claim_plans(session: Session, participant: Participant, rules: AssignmentRu
     return claimed
 
 
-def start_labelling(session: Session, participant: Participant, now: datetime) -> bool:
+def start_labelling(session: Session, *, participant: Participant, now: datetime,
+                    idle_minutes: int | None = None) -> bool:
     """Give a participant who read the instructions their n plans, in their seeded order.
 
     Returns False if this participant had already started (a second tab, a resubmitted form):
     nothing changes then. A participant for whom fewer than n distinct plans are free gets
-    stage `no_places` and no plans: every participant labels the same number of plans.
+    stage `no_places` and no plans (every participant labels the same number of plans); the
+    "no places" page calls this again, so they get in once places come free.
     """
     moved = session.execute(
         update(Participant)
-        .where(Participant.id == participant.id, Participant.stage == "instructions")
+        .where(Participant.id == participant.id, Participant.stage.in_(("instructions", "no_places")))
         .values(stage="labelling", started_at=now)
         .execution_options(synchronize_session=False)
     )
@@ -158,7 +164,7 @@ def start_labelling(session: Session, participant: Participant, now: datetime) -
         return False
     version = session.get(StudyVersion, participant.study_version_id)
     assert version is not None
-    rules = AssignmentRules.of(version, participant.phase)
+    rules = AssignmentRules.of(version, participant.phase, idle_minutes=idle_minutes)
     _serialize_study(session, participant.study_id)
     wanted = min(rules.plans_per_participant, _phase_plan_count(session, participant))
     free_plans = len(_free_slots_by_plan(session, participant, now))
@@ -177,14 +183,15 @@ def start_labelling(session: Session, participant: Participant, now: datetime) -
     return True
 
 
-def refresh_leases(session: Session, participant: Participant, now: datetime) -> None:
+def refresh_leases(session: Session, *, participant: Participant, now: datetime,
+                   idle_minutes: int | None = None) -> None:
     """Renew the participant's leases, and give a replacement plan for each position whose
     assignment lapsed (its lease expired and the slot went to someone else), if one is free."""
     if participant.stage != "labelling":
         return
     version = session.get(StudyVersion, participant.study_version_id)
     assert version is not None
-    rules = AssignmentRules.of(version, participant.phase)
+    rules = AssignmentRules.of(version, participant.phase, idle_minutes=idle_minutes)
     assignments = session.scalars(
         select(Assignment).where(Assignment.participant_id == participant.id)
         .execution_options(populate_existing=True)
@@ -206,7 +213,7 @@ def refresh_leases(session: Session, participant: Participant, now: datetime) ->
     _claim_plans(session, participant, rules, now, uncovered, rng)
 
 
-def complete_slot(session: Session, assignment: Assignment, now: datetime) -> bool:
+def complete_slot(session: Session, *, assignment: Assignment, now: datetime) -> bool:
     """Make the assignment's slot permanent; False if the slot is no longer this assignment's."""
     result = session.execute(
         update(PlanSlot)

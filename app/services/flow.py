@@ -21,12 +21,12 @@ from sqlalchemy.orm import Session
 from app.db import RetryTransaction
 from app.errors import Conflict, InvalidInput, StudyUnavailable
 from app.models import Assignment, Label, Participant, QuestionnaireAnswer, StepShown, Study, StudyVersion
-from app.security import new_secret
+from app.security import new_resume_code, new_secret
 from app.services import assignment as pool
 from app.services import offer
 from app.services.phase import questions_in_phase
 
-_EXTERNAL_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:@-]{0,199}$")
+_EXTERNAL_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.:@-]{0,199}")
 
 
 @dataclass(frozen=True)
@@ -42,10 +42,19 @@ class ProlificParams:
         values = []
         for name, value in (("PROLIFIC_PID", pid), ("STUDY_ID", study_id), ("SESSION_ID", session_id)):
             value = (value or "").strip() or None
-            if value is not None and not _EXTERNAL_ID.match(value):
+            if value is not None and not _EXTERNAL_ID.fullmatch(value):
                 raise InvalidInput(f"{name} must be 1-200 letters, digits or _.:@- characters; got {value[:40]!r}")
             values.append(value)
         return cls(*values)
+
+
+def flush_or_retry(session: Session) -> None:
+    """Flush pending inserts; a unique-constraint race lost to a concurrent request becomes a
+    `RetryTransaction` (the transaction reruns and then finds the winner's row)."""
+    try:
+        session.flush()
+    except IntegrityError as error:
+        raise RetryTransaction() from error
 
 
 def latest_version(session: Session, study: Study) -> StudyVersion:
@@ -62,13 +71,16 @@ def find_participant(session: Session, study: Study, external_id: str) -> Partic
 
 
 def consent(session: Session, *, study_id: int, external_id: str, prolific: ProlificParams,
-            user_agent: str | None, now: datetime) -> Participant:
-    """Create the participant who consented, or return the one who already did (same id)."""
+            user_agent: str | None, now: datetime) -> tuple[Participant, bool]:
+    """Create the participant who consented; (participant, True). If one with this id exists
+    already, (them, False) and nothing changes: the caller decides whether the request may
+    become them (an anonymous id derived from this browser's secret) or must show their resume
+    code first (a PROLIFIC_PID, which anyone could type)."""
     study = session.get(Study, study_id)
     assert study is not None
     existing = find_participant(session, study, external_id)
     if existing is not None:
-        return existing
+        return existing, False
     version = latest_version(session, study)
     offered = offer.study_offer(session, study=study, now=now)
     if offered.not_offered not in (None, "full"):
@@ -79,38 +91,39 @@ def consent(session: Session, *, study_id: int, external_id: str, prolific: Prol
         study_id=study.id, study_version_id=version.id, external_id=external_id,
         prolific_pid=prolific.pid, prolific_study_id=prolific.study_id,
         prolific_session_id=prolific.session_id, session_token=new_secret(),
-        seed=secrets.randbelow(2**31 - 1), phase=study.current_phase, stage="instructions",
+        resume_code=new_resume_code(), seed=secrets.randbelow(2**31 - 1), phase=study.current_phase,
+        stage="instructions",
         user_agent=(user_agent or "")[:500] or None, consented_at=now,
     )
     session.add(participant)
-    try:
-        session.flush()
-    except IntegrityError as error:
-        # Another request created this participant first: the unique constraint decided; rerun
-        # and return theirs.
-        raise RetryTransaction() from error
-    return participant
+    # Another request may have created this participant (or drawn this resume code) first: the
+    # unique constraints decide, and the rerun returns theirs.
+    flush_or_retry(session)
+    return participant, True
 
 
-def start(session: Session, participant: Participant, now: datetime) -> None:
-    """Leave the instructions: claim the plans (idempotent; see `assignment.start_labelling`)."""
+def start(session: Session, *, participant: Participant, now: datetime, idle_minutes: int | None = None) -> None:
+    """Leave the instructions (or retry from "no places"): claim the plans (idempotent; see
+    `assignment.start_labelling`)."""
     session.refresh(participant)
-    if participant.stage == "instructions":
-        pool.start_labelling(session, participant, now)
+    if participant.stage in ("instructions", "no_places"):
+        pool.start_labelling(session, participant=participant, now=now, idle_minutes=idle_minutes)
         session.refresh(participant)
         _advance_if_done(session, participant, now)
 
 
-def touch(session: Session, participant: Participant, now: datetime) -> None:
-    """Renew the leases of a participant who is still here (any page view or write)."""
+def touch(session: Session, *, participant: Participant, now: datetime, idle_minutes: int | None = None) -> None:
+    """Renew the leases of a participant who is active (showed a step, labelled, submitted), and
+    claim a replacement for any plan that lapsed meanwhile."""
     session.refresh(participant)
-    pool.refresh_leases(session, participant, now)
+    pool.refresh_leases(session, participant=participant, now=now, idle_minutes=idle_minutes)
     _advance_if_done(session, participant, now)
 
 
-def _writable(session: Session, participant: Participant, assignment: Assignment, now: datetime) -> Assignment:
+def _writable(session: Session, participant: Participant, assignment: Assignment, now: datetime,
+              idle_minutes: int | None) -> Assignment:
     """Renew leases, then re-read the assignment: was it lapsed meanwhile?"""
-    touch(session, participant, now)
+    touch(session, participant=participant, now=now, idle_minutes=idle_minutes)
     session.refresh(assignment)
     if assignment.status == "lapsed":
         raise Conflict(
@@ -126,21 +139,18 @@ def _check_step(assignment: Assignment, step: int) -> None:
         raise InvalidInput(f"Step {step} does not exist: this plan has steps 1 to {count}.")
 
 
-def record_shown(session: Session, participant: Participant, assignment: Assignment, step: int,
-                 now: datetime) -> StepShown | None:
+def record_shown(session: Session, *, participant: Participant, assignment: Assignment, step: int,
+                 now: datetime, idle_minutes: int | None = None) -> StepShown | None:
     """Note that the animation showed `step`; the first time is kept, the last updated."""
     _check_step(assignment, step)
-    assignment = _writable(session, participant, assignment, now)
+    assignment = _writable(session, participant, assignment, now, idle_minutes)
     if assignment.status == "completed":
         return None  # replaying a submitted plan in another tab changes nothing
     row = session.scalar(select(StepShown).where(StepShown.assignment_id == assignment.id, StepShown.step == step))
     if row is None:
         row = StepShown(assignment_id=assignment.id, step=step, first_shown_at=now, last_shown_at=now)
         session.add(row)
-        try:
-            session.flush()
-        except IntegrityError as error:
-            raise RetryTransaction() from error
+        flush_or_retry(session)
     else:
         row.last_shown_at = now
     return row
@@ -164,10 +174,7 @@ def _put_label(session: Session, assignment: Assignment, step: int, value: int, 
         label = Label(assignment_id=assignment.id, step=step, action=assignment.plan.steps[step - 1],
                       value=value, shown_at=shown.first_shown_at, labelled_at=now, updated_at=now)
         session.add(label)
-        try:
-            session.flush()
-        except IntegrityError as error:
-            raise RetryTransaction() from error
+        flush_or_retry(session)
         return label
     if existing.value != value:
         existing.value = value
@@ -184,11 +191,11 @@ def parse_label_value(raw: str | None) -> int:
     raise InvalidInput("A label is 1 (explicable) or 0 (inexplicable).")
 
 
-def record_label(session: Session, participant: Participant, assignment: Assignment, step: int,
-                 value: int, now: datetime) -> Label:
+def record_label(session: Session, *, participant: Participant, assignment: Assignment, step: int,
+                 value: int, now: datetime, idle_minutes: int | None = None) -> Label:
     """Store (or change, before submission) the label of one action."""
     _check_step(assignment, step)
-    assignment = _writable(session, participant, assignment, now)
+    assignment = _writable(session, participant, assignment, now, idle_minutes)
     stored = _stored_labels(session, assignment)
     if assignment.status == "completed":
         if step in stored and stored[step].value == value:
@@ -213,10 +220,10 @@ def parse_plan_labels(form: Mapping[str, str], step_count: int) -> dict[int, int
     return labels
 
 
-def submit_plan(session: Session, participant: Participant, assignment: Assignment,
-                labels: dict[int, int], now: datetime) -> None:
+def submit_plan(session: Session, *, participant: Participant, assignment: Assignment,
+                labels: dict[int, int], now: datetime, idle_minutes: int | None = None) -> None:
     """Submit a plan's labels: every action labelled, every labelled step shown, then final."""
-    assignment = _writable(session, participant, assignment, now)
+    assignment = _writable(session, participant, assignment, now, idle_minutes)
     count = len(assignment.plan.steps)
     stored = _stored_labels(session, assignment)
     if assignment.status == "completed":
@@ -236,7 +243,7 @@ def submit_plan(session: Session, participant: Participant, assignment: Assignme
         raise InvalidInput(f"Steps {', '.join(map(str, unseen))} were not shown yet; watch the whole plan first.")
     for step, value in sorted(labels.items()):
         _put_label(session, assignment, step, value, shown[step], stored.get(step), now)
-    if not pool.complete_slot(session, assignment, now):
+    if not pool.complete_slot(session, assignment=assignment, now=now):
         raise Conflict("This plan was given to another participant meanwhile; continue with your next plan.")
     assignment.status = "completed"
     assignment.completed_at = now
@@ -264,7 +271,8 @@ def parse_answers(form: Mapping[str, str], questions: list[dict[str, object]]) -
     return answers
 
 
-def submit_questionnaire(session: Session, participant: Participant, answers: dict[str, str], now: datetime) -> None:
+def submit_questionnaire(session: Session, *, participant: Participant, answers: dict[str, str],
+                         now: datetime) -> None:
     session.refresh(participant)
     stored = {a.question_id: a.value for a in session.scalars(
         select(QuestionnaireAnswer).where(QuestionnaireAnswer.participant_id == participant.id))}
@@ -276,10 +284,7 @@ def submit_questionnaire(session: Session, participant: Participant, answers: di
         raise Conflict("The questionnaire comes after the plans; finish labelling first.")
     session.add_all(QuestionnaireAnswer(participant_id=participant.id, question_id=qid, value=value,
                                         answered_at=now) for qid, value in answers.items())
-    try:
-        session.flush()
-    except IntegrityError as error:
-        raise RetryTransaction() from error
+    flush_or_retry(session)
     _complete(session, participant, now)
 
 

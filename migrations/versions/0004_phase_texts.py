@@ -4,7 +4,7 @@ Per-phase settings ([settings.train] / [settings.test]) need no column: they are
 version's `settings` JSON under "phases", and a version stored before reads as study-wide values.
 
 Revision ID: 0004
-Revises: 0001 (the lead re-chains it after 0003 at merge)
+Revises: 0003
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0004"
-down_revision: str | None = "0001"
+down_revision: str | None = "0003"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 

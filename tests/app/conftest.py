@@ -1,5 +1,10 @@
-"""Fixtures for tests/app: a migrated temporary SQLite database, a throwaway PostgreSQL
-database, an engine on it, a TestClient of the app on it, and a participant on their first plan."""
+"""Fixtures for tests/app: every test that takes `settings` (or `engine`, `client`, ...) runs twice,
+on a migrated temporary SQLite file and on PostgreSQL.
+
+PostgreSQL: one throwaway database per test run (created, migrated once, dropped at the end);
+each test starts from empty tables (TRUNCATE ... RESTART IDENTITY). When the server at
+127.0.0.1:5432 does not answer, the PostgreSQL half is skipped with that reason, and the run's
+summary says so (tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -30,11 +35,46 @@ from app.main import create_app  # noqa: E402
 from app.migrate import upgrade  # noqa: E402
 
 
-@pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    settings = sqlite_settings(tmp_path)
-    upgrade(settings)
-    return settings
+@pytest.fixture(scope="session")
+def pg_run_database() -> Iterator[str]:
+    """This run's own PostgreSQL database, migrated to head; dropped when the run ends."""
+    if not postgres_available():
+        pytest.skip("PostgreSQL not reachable at 127.0.0.1:5432 (user postgres, db test)")
+    import psycopg
+
+    name = f"explicable_run_{uuid.uuid4().hex[:12]}"
+    with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
+        conn.execute(f'CREATE DATABASE "{name}"')
+    url = f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
+    try:
+        upgrade(Settings(environment="test", database_url=url, secret_key="test-secret-" + "x" * 40))
+        yield url
+    finally:
+        with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+def _empty_tables(url: str) -> None:
+    import psycopg
+
+    with psycopg.connect(url.replace("postgresql+psycopg://", "postgresql://"), autocommit=True) as conn:
+        conn.execute("SET lock_timeout = '10s'")
+        tables = [row[0] for row in conn.execute(
+            "SELECT tablename FROM pg_tables WHERE schemaname = 'public' AND tablename <> 'alembic_version'")]
+        if tables:
+            conn.execute(f"TRUNCATE {', '.join(f'{t!s}' for t in tables)} RESTART IDENTITY CASCADE")
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def settings(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
+    """The platform's settings on a fresh, migrated database: SQLite, then PostgreSQL."""
+    if request.param == "sqlite":
+        settings = sqlite_settings(tmp_path)
+        upgrade(settings)
+        return settings
+    url = request.getfixturevalue("pg_run_database")
+    _empty_tables(url)
+    return Settings(environment="test", database_url=url, secret_key="test-secret-" + "x" * 40)
 
 
 @pytest.fixture
@@ -52,13 +92,6 @@ def pg_url() -> Iterator[str]:
     finally:
         with psycopg.connect("host=127.0.0.1 port=5432 user=postgres dbname=test", autocommit=True) as conn:
             conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-
-
-@pytest.fixture
-def pg_settings(pg_url: str) -> Settings:
-    settings = Settings(environment="test", database_url=pg_url, secret_key="test-secret-" + "x" * 40)
-    upgrade(settings)
-    return settings
 
 
 @pytest.fixture

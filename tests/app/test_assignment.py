@@ -37,11 +37,11 @@ def arrive(settings: Settings, pid: str, now: datetime, barrier: threading.Barri
     """One participant consents and starts labelling (through the same services as the routes)."""
     with session_on(settings) as session:
         study_id = session.scalar(select(Study.id))
-        participant = run_write(session, lambda s: flow.consent(
+        participant, _ = run_write(session, lambda s: flow.consent(
             s, study_id=study_id, external_id=pid, prolific=flow.ProlificParams(pid), user_agent=None, now=now))
         if barrier is not None:
             barrier.wait(timeout=30)
-        run_write(session, lambda s: flow.start(s, participant, now))
+        run_write(session, lambda s: flow.start(s, participant=participant, now=now))
         return participant.id
 
 
@@ -49,7 +49,7 @@ def touch(settings: Settings, pid: int, at: datetime) -> None:
     """Participant `pid` shows activity at `at`: renews their leases, or finds which lapsed."""
     with session_on(settings) as session:
         participant = session.get(Participant, pid)
-        run_write(session, lambda s: flow.touch(s, participant, at))
+        run_write(session, lambda s: flow.touch(s, participant=participant, now=at))
 
 
 def _arrive_in_process(url: str, secret: str, pid: str, now_iso: str, barrier) -> None:  # type: ignore[no-untyped-def]
@@ -131,9 +131,7 @@ def test_sequential_arrivals_are_balanced(settings: Settings) -> None:
     check_balanced(state(settings, now), k=2, n=3, arrivals=6, plan_count=6)
 
 
-@pytest.mark.parametrize("backend", ["settings", "pg_settings"], ids=["sqlite", "postgresql"])
-def test_concurrent_threads(backend: str, request: pytest.FixtureRequest) -> None:
-    settings: Settings = request.getfixturevalue(backend)
+def test_concurrent_threads(settings: Settings) -> None:
     import_into(settings, tiny_study(plans=10, k=4, n=5))
     now, arrivals = utcnow(), 14
     barrier = threading.Barrier(arrivals)
@@ -142,7 +140,7 @@ def test_concurrent_threads(backend: str, request: pytest.FixtureRequest) -> Non
 
 
 @pytest.mark.slow
-def test_concurrent_processes_on_sqlite(settings: Settings) -> None:
+def test_concurrent_processes(settings: Settings) -> None:
     import_into(settings, tiny_study(plans=8, k=3, n=4))
     now, arrivals = utcnow(), 8
     ctx = multiprocessing.get_context("spawn")
@@ -163,7 +161,7 @@ def test_same_participant_starting_twice_at_once_claims_once(settings: Settings)
     engine = make_engine(settings)
     with make_session_factory(engine)() as session:
         study_id = session.scalar(select(Study.id))
-        participant = run_write(session, lambda s: flow.consent(
+        participant, _ = run_write(session, lambda s: flow.consent(
             s, study_id=study_id, external_id="twice", prolific=flow.ProlificParams("twice"), user_agent=None, now=now))
     barrier = threading.Barrier(6)
 
@@ -171,7 +169,7 @@ def test_same_participant_starting_twice_at_once_claims_once(settings: Settings)
         with make_session_factory(engine)() as session:
             p = session.get(Participant, participant.id)
             barrier.wait(timeout=30)
-            run_write(session, lambda s: flow.start(s, p, now))
+            run_write(session, lambda s: flow.start(s, participant=p, now=now))
 
     run_threads(tab, 6, timeout=60)
     engine.dispose()
@@ -214,9 +212,9 @@ def test_completed_plans_are_never_taken_back(settings: Settings) -> None:
         p = session.get(Participant, pid)
         a = p.assignments[0]
         for step in range(1, len(a.plan.steps) + 1):
-            run_write(session, lambda s, step=step: flow.record_shown(s, p, a, step, now))
+            run_write(session, lambda s, step=step: flow.record_shown(s, participant=p, assignment=a, step=step, now=now))
         labels = {k: 1 for k in range(1, len(a.plan.steps) + 1)}
-        run_write(session, lambda s: flow.submit_plan(s, p, a, labels, now))
+        run_write(session, lambda s: flow.submit_plan(s, participant=p, assignment=a, labels=labels, now=now))
         done_plan = a.plan_id
     later = now + timedelta(days=2)
     for i in range(3):

@@ -58,7 +58,9 @@ def test_downgrade_and_upgrade_again_on_sqlite(tmp_path: Path) -> None:
     assert upgrade(settings).up_to_date
 
 
-def test_sqlite_runs_in_wal_mode_with_foreign_keys(settings: Settings) -> None:
+def test_sqlite_runs_in_wal_mode_with_foreign_keys(tmp_path: Path) -> None:
+    settings = sqlite_settings(tmp_path)
+    upgrade(settings)
     engine = make_engine(settings)
     with engine.connect() as conn:
         assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"

@@ -70,9 +70,14 @@ def test_resume_where_left_off_and_second_tab(settings: Settings, client: TestCl
     w.follow(w.label_and_submit(first))
     second_plan = w.current()
     assert "/plans/" in str(second_plan.url) and second_plan.url != first.url
-    # A new browser (no cookies) with the same PROLIFIC_PID resumes the same plan.
+    # A new browser (no cookies) with the same PROLIFIC_PID resumes the same plan with the
+    # resume code the pages show (tests/app/test_identity.py: not with the PID alone).
+    code = re.search(r'id="resume-code">([A-Z0-9-]+)<', second_plan.text).group(1)
     other = Walker(TestClient(client.app, follow_redirects=False), pid="resumer")
-    assert other.current().url.path == second_plan.url.path
+    resume_page = other.consent()
+    assert resume_page.status_code == 200 and "resume code" in resume_page.text
+    entered = other.client.post("/s/tiny/resume", data={"csrf": csrf_of(resume_page.text), "code": code.lower()})
+    assert entered.status_code == 303 and entered.headers["location"] == second_plan.url.path
     # A second tab in the same browser, opening the bare link, resumes too.
     bare = client.get("/s/tiny")
     assert bare.status_code == 303 and bare.headers["location"] == second_plan.url.path
@@ -84,10 +89,10 @@ def test_finished_participant_cannot_start_again(settings: Settings, client: Tes
     w.complete()
     again = w.open_link()
     assert again.status_code == 303 and again.headers["location"].endswith("/done")
-    fresh = TestClient(client.app, follow_redirects=False)
-    page = fresh.get("/s/tiny", params={"PROLIFIC_PID": "finisher"})
-    assert page.headers["location"].endswith("/done")
-    # Even a forged attempt to consent again does not create a second participant.
+    fresh = Walker(TestClient(client.app, follow_redirects=False), pid="finisher")
+    # Another browser with the same PID must show the resume code; consenting again creates nothing.
+    again = fresh.consent()
+    assert again.status_code == 200 and "resume code" in again.text
     with Session(engine) as s:
         assert count(s, Participant) == 1
         assert count(s, Assignment) == 3
@@ -229,15 +234,3 @@ def test_test_phase_participants_label_test_plans_without_questionnaire(settings
         assert p.phase == "test"
         assert {a.plan.phase for a in s.scalars(select(Assignment))} == {"test"}
         assert count(s, QuestionnaireAnswer) == 0
-
-
-def test_whole_flow_on_postgresql(pg_settings: Settings) -> None:
-    import_into(pg_settings, tiny_study(plans=6, k=2, n=3))
-    with TestClient(create_app(pg_settings), follow_redirects=False) as pg_client:
-        page = Walker(pg_client, pid="pg-walker").complete()
-        assert page.url.path == "/s/tiny/done" and "TINY-DONE" in page.text
-        engine = pg_client.app.state.engine
-        with Session(engine) as s:
-            assert count(s, Assignment) == 3 and count(s, QuestionnaireAnswer) == 2
-            assert {a.status for a in s.scalars(select(Assignment))} == {"completed"}
-        engine.dispose()

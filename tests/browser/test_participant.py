@@ -199,3 +199,19 @@ def test_label_saved_after_the_connection_comes_back(server: LocalServer, browse
     with db(server) as s:
         labels = s.scalars(select(Label).where(Label.assignment_id == assignment).order_by(Label.step)).all()
         assert [(label.step, label.value) for label in labels] == [(1, 1), (2, 0)]
+
+
+def test_pages_run_under_the_content_security_policy(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+    """The CSP allows only the site's own scripts and styles: nothing on the participant pages
+    may be refused (an inline script or style would be, and the animation would not run)."""
+    page = browser.new_page()
+    refused: list[str] = []
+    page.on("console", lambda message: refused.append(message.text)
+            if "Content Security Policy" in message.text or "Content-Security-Policy" in message.text else None)
+    consent_and_start(page, server, "car", "csp-check")
+    page.wait_for_selector("#stage-svg *")  # the renderer drew the scene: plan.js ran
+    page.locator("body").click(position={"x": 5, "y": 5})
+    watch_and_label(page, 1, "e")
+    assert page.locator("#resume-code").inner_text()
+    page.goto(f"{server.url}/s/car/resume")
+    assert refused == []

@@ -1,0 +1,57 @@
+"""What a request carried, checked before anything else runs: forms, numbers, duplicate fields.
+
+A form field or query parameter given twice is refused (422) everywhere: a check that reads a
+dict (`label-1=0&label-1=1`) silently keeps one value and can never fire. Numbers are ASCII
+digits only: Python's `int()` also takes "²", Arabic-Indic digits, "1_0" and " 1 ", and
+`"1.0"` is not a step. The body size is limited by `BodyLimit` in `app.main`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+
+from fastapi import Request
+
+from app.errors import InvalidInput
+
+_DIGITS = re.compile(r"[0-9]{1,50}")
+
+
+def unique_fields(pairs: Iterable[tuple[str, object]], *, where: str) -> dict[str, str]:
+    """The pairs as a dict of text values; a repeated name or a file upload is a 422."""
+    fields: dict[str, str] = {}
+    for name, value in pairs:
+        if not isinstance(value, str):
+            raise InvalidInput(f"{name[:80]}: this form takes no files.")
+        if name in fields:
+            raise InvalidInput(f"{name[:80]} was sent twice; each {where} field is sent once.")
+        fields[name] = value
+    return fields
+
+
+async def read_form(request: Request) -> dict[str, str]:
+    """The request's form fields, each name at most once."""
+    form = await request.form()
+    try:
+        return unique_fields(form.multi_items(), where="form")
+    finally:
+        await form.close()
+
+
+def query_fields(request: Request) -> dict[str, str]:
+    """The query parameters, each name at most once."""
+    return unique_fields(request.query_params.multi_items(), where="query")
+
+
+def whole_number(raw: str | None, name: str) -> int:
+    """An ASCII-digit field as an int (at most 50 digits: a huge id is "not found" later, not an
+    error here); anything else is a 422."""
+    if raw is None or _DIGITS.fullmatch(raw) is None:
+        shown = "" if raw is None else f", not {raw[:20]!r}"
+        raise InvalidInput(f"{name} must be a whole number written with the digits 0-9{shown}.")
+    return int(raw)
+
+
+def optional_whole_number(raw: str | None, name: str) -> int | None:
+    return None if raw in (None, "") else whole_number(raw, name)

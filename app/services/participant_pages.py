@@ -1,0 +1,282 @@
+"""The read side of the participant pages: who is asking, where they are, and what each page shows.
+
+Routes hand in what the request carried (the study slug, the session cookie, an assignment id)
+and get back a typed view (`app.services.views`) or a `Redirect`; they never see a model or a
+query. Each function runs inside one `Database.run` call, so a page costs one session and one
+connection, held only while these queries run. Who may see what is decided here too: a request
+whose cookie is not a participant of this study gets `NoSession`, someone else's assignment a 403.
+"""
+
+from __future__ import annotations
+
+import re
+from datetime import datetime
+from functools import lru_cache
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.config import project_root
+from app.errors import Forbidden, NoSession, NotFound
+from app.models import Assignment, Label, Participant, Plan, StepShown, Study, StudyVersion
+from app.services import offer
+from app.services.offer import StudyOffer
+from app.services.phase import phase_view
+from app.services.views import (
+    ConsentPage,
+    DonePage,
+    InstructionsPage,
+    NoPlacesPage,
+    ParticipantView,
+    PlanPage,
+    PlanRow,
+    Progress,
+    QuestionnairePage,
+    Redirect,
+    StudyView,
+    VersionView,
+)
+from app.services.wording import describe_action, describe_atom, phrase_order
+
+# Study slugs are package folder names; anything else (a NUL byte, 10 kB of text) names no study
+# and is answered 404 without reaching the database.
+_SLUG = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+# Session tokens are `secrets.token_urlsafe(32)`: 43 URL-safe characters.
+_TOKEN = re.compile(r"[A-Za-z0-9_-]{20,64}")
+# Assignment ids are 32-bit serials on PostgreSQL; a larger number names no assignment.
+MAX_ID = 2**31 - 1
+
+
+def valid_slug(slug: str) -> bool:
+    return _SLUG.fullmatch(slug) is not None
+
+
+def valid_token(token: str | None) -> bool:
+    return token is not None and _TOKEN.fullmatch(token) is not None
+
+
+def find_study(session: Session, slug: str) -> Study:
+    study = session.scalar(select(Study).where(Study.slug == slug)) if valid_slug(slug) else None
+    if study is None:
+        raise NotFound(f"There is no study called {slug[:100]!r}. Check the link you were given.")
+    return study
+
+
+def find_participant(session: Session, *, slug: str, token: str | None) -> tuple[Study, Participant]:
+    """The study at `slug` and the participant whose session cookie is `token`, in one query."""
+    if not valid_token(token):
+        return find_study(session, slug), _no_session(slug)
+    row = session.execute(
+        select(Study, Participant).join(Participant, Participant.study_id == Study.id)
+        .where(Study.slug == slug, Participant.session_token == token)
+    ).first() if valid_slug(slug) else None
+    if row is None:
+        find_study(session, slug)  # 404 for an unknown study, else "no session"
+        _no_session(slug)
+    return row[0], row[1]
+
+
+def _no_session(slug: str) -> Any:
+    raise NoSession(slug)
+
+
+def find_assignment(session: Session, participant: Participant, assignment_id: int) -> Assignment:
+    assignment = session.get(Assignment, assignment_id) if 1 <= assignment_id <= MAX_ID else None
+    if assignment is None:
+        raise NotFound("This plan does not exist.")
+    if assignment.participant_id != participant.id:
+        raise Forbidden("This plan was assigned to another participant; you can only answer your own.")
+    return assignment
+
+
+def participant_view(study: Study, participant: Participant) -> ParticipantView:
+    return ParticipantView(id=participant.id, slug=study.slug, session_token=participant.session_token,
+                           stage=participant.stage, phase=participant.phase,
+                           resume_code=participant.resume_code)
+
+
+def study_view(study: Study) -> StudyView:
+    return StudyView(slug=study.slug, is_open=study.is_open, phase=study.current_phase)
+
+
+def version_view(version: StudyVersion) -> VersionView:
+    return VersionView(
+        name=version.name, description=version.description, instructions=version.instructions,
+        consent=version.consent, questionnaire=tuple(version.questionnaire),
+        plans_per_participant=int(version.settings.get("plans_per_participant", 0) or 0),
+        completion_code=version.settings.get("completion_code"),
+        redirect_url=version.settings.get("redirect_url"),
+    )
+
+
+def _version(session: Session, participant: Participant) -> StudyVersion:
+    version = session.get(StudyVersion, participant.study_version_id)
+    assert version is not None  # a foreign key
+    return version
+
+
+def latest_version(session: Session, study: Study) -> StudyVersion | None:
+    return session.scalar(
+        select(StudyVersion).where(StudyVersion.study_id == study.id).order_by(StudyVersion.number.desc()).limit(1)
+    )
+
+
+def current_url(session: Session, study: Study, participant: Participant) -> str:
+    """Where this participant is in the study: the page to resume on."""
+    base = f"/s/{study.slug}"
+    if participant.stage == "instructions":
+        return f"{base}/instructions"
+    if participant.stage == "labelling":
+        next_id = session.scalar(
+            select(Assignment.id).where(Assignment.participant_id == participant.id, Assignment.status == "active")
+            .order_by(Assignment.position, Assignment.id).limit(1)
+        )
+        # No active plan while labelling: a lapsed one awaits its replacement, which the next
+        # write (any form, or the plan page's recheck) claims.
+        return f"{base}/plans/{next_id}" if next_id is not None else f"{base}/full"
+    if participant.stage == "questionnaire":
+        return f"{base}/questionnaire"
+    if participant.stage == "no_places":
+        return f"{base}/full"
+    return f"{base}/done"
+
+
+def progress(session: Session, participant: Participant) -> tuple[Progress, list[int]]:
+    """Plans done of plans given, and the positions (in order) that count: one query."""
+    rows = session.execute(
+        select(Assignment.position, Assignment.status).where(Assignment.participant_id == participant.id)
+    ).all()
+    positions = sorted({position for position, status in rows if status != "lapsed"})
+    done = {position for position, status in rows if status == "completed"}
+    return Progress(total=len(positions), done=len(done)), positions
+
+
+# --- the pages ---------------------------------------------------------------------------------
+
+
+def landing(session: Session, *, now: datetime) -> list[StudyOffer]:
+    """The studies a newcomer can take part in now (see `app.services.offer`)."""
+    return offer.offered_studies(session, now=now)
+
+
+def study_link(session: Session, *, slug: str, token: str | None, now: datetime) -> Redirect | ConsentPage | StudyOffer:
+    """The study link: a browser that carries a participant's cookie resumes where it left off;
+    anyone else, with or without a PROLIFIC_PID, sees the consent page, or (a `StudyOffer`) why
+    the study takes nobody new now. The answer never depends on whether some PID is already
+    taken (a stranger with a PID learns nothing)."""
+    study = find_study(session, slug)
+    if valid_token(token):
+        participant = session.scalar(select(Participant).where(Participant.session_token == token,
+                                                               Participant.study_id == study.id))
+        if participant is not None:
+            return Redirect(current_url(session, study, participant))
+    offered = offer.study_offer(session, study=study, now=now)
+    version = latest_version(session, study)
+    if not offered.offered or version is None or offered.phase is None:
+        return offered
+    return ConsentPage(study=study_view(study), version=version_view(version), phase=offered.phase)
+
+
+def _page_of(session: Session, *, slug: str, token: str | None,
+             stage: str) -> tuple[Study, Participant, StudyVersion] | Redirect:
+    study, participant = find_participant(session, slug=slug, token=token)
+    if participant.stage != stage:
+        return Redirect(current_url(session, study, participant))
+    return study, participant, _version(session, participant)
+
+
+def instructions_page(session: Session, *, slug: str, token: str | None) -> InstructionsPage | Redirect:
+    found = _page_of(session, slug=slug, token=token, stage="instructions")
+    if isinstance(found, Redirect):
+        return found
+    study, participant, version = found
+    return InstructionsPage(study=study_view(study), version=version_view(version),
+                            participant=participant_view(study, participant),
+                            phase=phase_view(session, version=version, phase=participant.phase))
+
+
+def questionnaire_page(session: Session, *, slug: str, token: str | None) -> QuestionnairePage | Redirect:
+    found = _page_of(session, slug=slug, token=token, stage="questionnaire")
+    if isinstance(found, Redirect):
+        return found
+    study, participant, version = found
+    return QuestionnairePage(study=study_view(study), version=version_view(version),
+                             participant=participant_view(study, participant),
+                             progress=progress(session, participant)[0])
+
+
+def done_page(session: Session, *, slug: str, token: str | None) -> DonePage | Redirect:
+    found = _page_of(session, slug=slug, token=token, stage="completed")
+    if isinstance(found, Redirect):
+        return found
+    study, participant, version = found
+    view = version_view(version)
+    code = participant.completion_code
+    redirect = str(view.redirect_url).replace("{code}", code or "") if view.redirect_url else None
+    return DonePage(study=study_view(study), version=view, participant=participant_view(study, participant),
+                    code=code, redirect=redirect)
+
+
+def no_places_page(study: Study, participant: Participant, session: Session) -> NoPlacesPage:
+    return NoPlacesPage(study=study_view(study), version=version_view(_version(session, participant)),
+                        participant=participant_view(study, participant))
+
+
+def _predicate(atom: str) -> str:
+    return atom.strip("()").split(" ", 1)[0]
+
+
+def renderer_name(settings: dict[str, Any]) -> str:
+    """The study's renderer if static/js/renderers/ has it, else the generic one."""
+    return _known_renderer(str(settings.get("renderer") or "generic"))
+
+
+@lru_cache(maxsize=64)
+def _known_renderer(name: str) -> str:
+    known = name.isidentifier() and (project_root() / "static" / "js" / "renderers" / f"{name}.js").is_file()
+    return name if known else "generic"
+
+
+def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: int,
+              focus_step: int | None) -> PlanPage | Redirect:
+    """The plan page, or a redirect to where the participant really is (a plan already
+    submitted or given to someone else, a later stage)."""
+    study, participant = find_participant(session, slug=slug, token=token)
+    assignment = find_assignment(session, participant, assignment_id)
+    if assignment.status != "active" or participant.stage != "labelling":
+        return Redirect(current_url(session, study, participant))
+    plan = session.get(Plan, assignment.plan_id)
+    assert plan is not None
+    version = _version(session, participant)
+    renderer = renderer_name(version.settings)
+    shown = set(session.scalars(select(StepShown.step).where(StepShown.assignment_id == assignment.id)))
+    labels = dict(session.execute(select(Label.step, Label.value).where(Label.assignment_id == assignment.id)).all())
+    done, positions = progress(session, participant)
+    frames = plan.animation["steps"]
+    # Facts no action changes (the road map) go in a folded list; older imports lack "fluents".
+    fluents = set(plan.animation.get("fluents") or {_predicate(a) for a in plan.animation["initial"]})
+    rows = tuple(PlanRow(
+        step=k, action=frame["action"], words=describe_action(frame["action"]), shown=k in shown,
+        label=labels.get(k), added=tuple(describe_atom(a, renderer) for a in frame["added"]),
+        deleted=tuple(describe_atom(a, renderer) for a in frame["deleted"]),
+    ) for k, frame in enumerate(frames, start=1))
+    base = f"/s/{study.slug}/plans/{assignment.id}"
+    return PlanPage(
+        study=study_view(study), version=version_view(version), participant=participant_view(study, participant),
+        assignment_id=assignment.id, plan_key=plan.key, rows=rows, renderer=renderer,
+        next_unshown=next((r.step for r in rows if not r.shown), None), progress=done,
+        position=positions.index(assignment.position) + 1 if assignment.position in positions else None,
+        focus_step=focus_step,
+        initial_words=tuple(describe_atom(a, renderer) for a in sorted(
+            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(renderer))),
+        static_words=tuple(describe_atom(a, renderer) for a in plan.animation["initial"]
+                           if _predicate(a) not in fluents),
+        goal_words=tuple(describe_atom(a, renderer) for a in plan.animation["goal"]),
+        player={
+            "renderer": renderer, "initial": plan.animation["initial"], "goal": plan.animation["goal"],
+            "objects": plan.animation.get("objects", {}), "steps": frames,
+            "shown": sorted(shown), "labels": {str(k): v for k, v in labels.items()},
+            "urls": {"shown": f"{base}/shown", "label": f"{base}/labels"}, "plan": plan.key,
+        },
+    )

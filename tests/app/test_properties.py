@@ -1,0 +1,113 @@
+"""Property: whatever a client sends to any route (generated values for every form field, query
+parameter and path parameter, repeated fields, any method the route has), the answer is never a
+5xx, and an answer of 400-499 leaves the database exactly as it was.
+
+The fields come from a table per route; a test checks the table names every route the app has,
+so a new route cannot be forgotten here. Valid values (the page's real form token, the real
+plan key, the participant's own assignment id) are mixed in, so that generated requests get
+past the form token and reach the checks behind it.
+"""
+
+from __future__ import annotations
+
+import re
+from urllib.parse import urlencode
+
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, given
+from hypothesis import settings as hypothesis_settings
+from hypothesis import strategies as st
+from sqlalchemy import Engine
+from starlette.routing import Mount
+from test_invalid_input import snapshot
+from webtest_support import OnPlan, plan_form
+
+# path -> the fields its forms (POST) or query string (GET/HEAD) carry
+FIELDS: dict[str, tuple[str, ...]] = {
+    "/": (),
+    "/healthz": (),
+    "/s/{slug}": ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID"),
+    "/s/{slug}/consent": ("csrf", "decision", "PROLIFIC_PID", "STUDY_ID", "SESSION_ID"),
+    "/s/{slug}/resume": ("csrf", "code"),
+    "/s/{slug}/instructions": (),
+    "/s/{slug}/start": ("csrf",),
+    "/s/{slug}/plans/{assignment_id}": ("csrf", "plan", "step", "label-1", "label-2", "label-4", "label-99"),
+    "/s/{slug}/plans/{assignment_id}/shown": ("csrf", "plan", "step", "label-1", "label-3"),
+    "/s/{slug}/plans/{assignment_id}/labels": ("csrf", "plan", "step", "value"),
+    "/s/{slug}/questionnaire": ("csrf", "q-q1", "q-q2", "q-q9"),
+    "/s/{slug}/done": (),
+    "/s/{slug}/full": (),
+}
+
+HOSTILE = st.one_of(
+    st.text(max_size=30),
+    st.sampled_from(["", "0", "1", "2", "²", "١", "1.0", "-1", " 1", "\x00", "a\x00b", str(2**31), str(2**63),
+                     "9" * 60, "consent", "decline", "yes", "no", "pick", "move", "explicable", "ABCD-EFGH"]),
+    st.integers(min_value=-(2**70), max_value=2**70).map(str),
+)
+
+
+def _routes(client: TestClient) -> dict[str, set[str]]:
+    """Every route path of the app with its methods (included routers walked; static files not)."""
+    routes: dict[str, set[str]] = {}
+    pending = list(client.app.routes)
+    while pending:
+        route = pending.pop()
+        if isinstance(route, Mount):
+            continue
+        if hasattr(route, "original_router"):  # FastAPI's include_router wrapper
+            pending.extend(route.original_router.routes)
+            continue
+        routes.setdefault(route.path, set()).update(route.methods or ())
+    return routes
+
+
+def test_the_field_table_covers_every_route(client: TestClient) -> None:
+    assert set(_routes(client)) == set(FIELDS)
+
+
+@st.composite
+def requests(draw: st.DrawFn, routes: dict[str, set[str]], known: dict[str, str]) -> tuple[str, str, bytes]:
+    path = draw(st.sampled_from(sorted(routes)))
+    method = draw(st.sampled_from(sorted(routes[path])))
+    slug = draw(st.one_of(st.just("tiny"), HOSTILE))
+    assignment = draw(st.one_of(st.just(known["assignment_id"]), HOSTILE))
+    url = path.replace("{slug}", _segment(slug)).replace("{assignment_id}", _segment(assignment))
+    names = FIELDS[path]
+    pairs: list[tuple[str, str]] = []
+    if names:
+        for name in draw(st.lists(st.sampled_from(names), max_size=len(names) + 2)):  # repeats allowed
+            valid = known.get(name)
+            pairs.append((name, draw(st.one_of(st.just(valid), HOSTILE) if valid else HOSTILE)))
+    body = urlencode(pairs).encode()
+    if method in ("GET", "HEAD"):
+        return method, url + ("?" + body.decode() if body else ""), b""
+    return method, url, body
+
+
+def _segment(value: str) -> str:
+    from urllib.parse import quote
+
+    return quote(value, safe="") or "x"
+
+
+def test_no_5xx_and_no_change_on_4xx(on_first_plan: OnPlan, client: TestClient, engine: Engine) -> None:
+    _, plan, token, key = on_first_plan
+    known = {"csrf": token, "plan": key, "assignment_id": plan.url.path.rsplit("/", 1)[1], "step": "1",
+             "value": "1", "decision": "consent", "q-q1": "yes", "q-q2": "pick", "label-1": "1"}
+    routes = _routes(client)
+
+    @hypothesis_settings(max_examples=250, deadline=None, database=None,
+                         suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+    @given(requests(routes, known))
+    def check(request: tuple[str, str, bytes]) -> None:
+        method, url, body = request
+        before = snapshot(engine)
+        headers = {"Content-Type": "application/x-www-form-urlencoded"} if body else {}
+        response = client.request(method, url, content=body or None, headers=headers)
+        assert response.status_code < 500, (method, url, body[:200], response.text[:300])
+        if 400 <= response.status_code < 500:
+            assert snapshot(engine) == before, (method, url, body[:200], response.status_code)
+
+    check()
+    assert re.search(r"/plans/\d+$", plan.url.path) and plan_form(plan.text)
