@@ -53,18 +53,18 @@ class RetryTransaction(Exception):
 def make_engine(settings: Settings, *, pool_size: int | None = None, timeout_seconds: float | None = None) -> Engine:
     """An engine for `settings.database_url`, with the SQLite pragmas set on every connection.
 
-    The pool holds `pool_size` connections (default `settings.db_threads`) and no overflow: the
-    web app never runs more database threads than that, so a checkout never waits. The CLI and
-    tests use one connection at a time and are unaffected. `timeout_seconds` bounds connecting
-    (PostgreSQL) and waiting for SQLite's write lock.
+    With `pool_size` the pool holds exactly that many connections, no overflow: `Database` sizes
+    it to its threads, so a checkout never waits. Without, SQLAlchemy's defaults (the CLI, tests
+    and scripts, which run their own threads). `timeout_seconds` bounds connecting (PostgreSQL)
+    and waiting for a write lock.
     """
-    size = pool_size or settings.db_threads
+    pooling: dict[str, Any] = {"pool_size": pool_size, "max_overflow": 0} if pool_size else {}
     url = make_url(settings.database_url)
     if url.get_backend_name() == "sqlite":
         ensure_sqlite_folder(settings.database_url)
         busy_ms = settings.sqlite_busy_timeout_ms if timeout_seconds is None else int(timeout_seconds * 1000)
         engine = create_engine(
-            url, pool_size=size, max_overflow=0, pool_timeout=settings.db_queue_timeout_seconds,
+            url, **pooling, pool_timeout=settings.db_queue_timeout_seconds,
             connect_args={"check_same_thread": False, "timeout": busy_ms / 1000},
         )
         _configure_sqlite(engine, busy_ms)
@@ -75,7 +75,7 @@ def make_engine(settings: Settings, *, pool_size: int | None = None, timeout_sec
     # lock_timeout: a row lock held too long (a stuck transaction, an admin's manual UPDATE) ends
     # the wait with an error (503 + Retry-After) as SQLite's busy timeout does, never a hang.
     lock_ms = settings.sqlite_busy_timeout_ms if timeout_seconds is None else int(timeout_seconds * 1000)
-    return create_engine(url, pool_pre_ping=True, pool_size=size, max_overflow=0,
+    return create_engine(url, pool_pre_ping=True, **pooling,
                          pool_timeout=settings.db_queue_timeout_seconds,
                          connect_args={"connect_timeout": connect_timeout, "options": f"-c lock_timeout={lock_ms}"})
 
@@ -242,7 +242,7 @@ class Database:
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
-        self.engine = make_engine(settings)
+        self.engine = make_engine(settings, pool_size=settings.db_threads)
         self.sessions = make_session_factory(self.engine)
         # A separate small engine for /healthz with short timeouts: it must answer while the
         # request threads are all busy, and quickly say 503 when the database is gone.

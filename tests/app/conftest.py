@@ -35,6 +35,9 @@ from app.main import create_app  # noqa: E402
 from app.migrate import upgrade  # noqa: E402
 
 
+LOCK_WAIT_MS = 60_000
+
+
 @pytest.fixture(scope="session")
 def pg_run_database() -> Iterator[str]:
     """This run's own PostgreSQL database, migrated to head; dropped when the run ends."""
@@ -68,13 +71,16 @@ def _empty_tables(url: str) -> None:
 @pytest.fixture(params=["sqlite", "postgresql"])
 def settings(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
     """The platform's settings on a fresh, migrated database: SQLite, then PostgreSQL."""
+    # Generous lock waits: these tests check what happens, not how fast, on a shared machine
+    # (test_under_load.py shortens them to check the quick 503).
     if request.param == "sqlite":
-        settings = sqlite_settings(tmp_path)
+        settings = sqlite_settings(tmp_path, sqlite_busy_timeout_ms=LOCK_WAIT_MS)
         upgrade(settings)
         return settings
     url = request.getfixturevalue("pg_run_database")
     _empty_tables(url)
-    return Settings(environment="test", database_url=url, secret_key="test-secret-" + "x" * 40)
+    return Settings(environment="test", database_url=url, secret_key="test-secret-" + "x" * 40,
+                    sqlite_busy_timeout_ms=LOCK_WAIT_MS)
 
 
 @pytest.fixture

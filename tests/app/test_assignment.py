@@ -53,7 +53,7 @@ def touch(settings: Settings, pid: int, at: datetime) -> None:
 
 
 def _arrive_in_process(url: str, secret: str, pid: str, now_iso: str, barrier) -> None:  # type: ignore[no-untyped-def]
-    settings = Settings(environment="test", database_url=url, secret_key=secret)
+    settings = Settings(environment="test", database_url=url, secret_key=secret, sqlite_busy_timeout_ms=60_000)
     arrive(settings, pid, datetime.fromisoformat(now_iso), barrier)
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 from urllib.parse import urlencode
 
+import pytest
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given
 from hypothesis import settings as hypothesis_settings
@@ -39,12 +40,13 @@ FIELDS: dict[str, tuple[str, ...]] = {
     "/s/{slug}/full": (),
 }
 
-HOSTILE = st.one_of(
-    st.text(max_size=30),
-    st.sampled_from(["", "0", "1", "2", "²", "١", "1.0", "-1", " 1", "\x00", "a\x00b", str(2**31), str(2**63),
-                     "9" * 60, "consent", "decline", "yes", "no", "pick", "move", "explicable", "ABCD-EFGH"]),
-    st.integers(min_value=-(2**70), max_value=2**70).map(str),
-)
+NASTY = st.sampled_from(["", "0", "1", "2", "²", "١", "1.0", "-1", " 1", "\x00", "a\x00b", str(2**31), str(2**63),
+                         "9" * 60, "consent", "decline", "yes", "no", "pick", "move", "explicable", "ABCD-EFGH"])
+HOSTILE = st.one_of(NASTY, NASTY, st.text(max_size=30),
+                    st.integers(min_value=-(2**70), max_value=2**70).map(str))
+# Per field: left out, its valid value (most often, so that requests get past the form token),
+# a hostile value, or sent twice.
+FIELD_CHOICE = st.sampled_from(["absent", "valid", "valid", "valid", "hostile", "hostile", "twice"])
 
 
 def _routes(client: TestClient) -> dict[str, set[str]]:
@@ -67,18 +69,22 @@ def test_the_field_table_covers_every_route(client: TestClient) -> None:
 
 
 @st.composite
-def requests(draw: st.DrawFn, routes: dict[str, set[str]], known: dict[str, str]) -> tuple[str, str, bytes]:
-    path = draw(st.sampled_from(sorted(routes)))
-    method = draw(st.sampled_from(sorted(routes[path])))
-    slug = draw(st.one_of(st.just("tiny"), HOSTILE))
-    assignment = draw(st.one_of(st.just(known["assignment_id"]), HOSTILE))
+def requests(draw: st.DrawFn, path: str, methods: set[str], known: dict[str, str]) -> tuple[str, str, bytes]:
+    method = draw(st.sampled_from(sorted(methods)))
+    slug = draw(st.sampled_from(["tiny", "tiny", "tiny"]) | HOSTILE)
+    assignment = draw(st.sampled_from([known["assignment_id"]] * 3) | HOSTILE)
     url = path.replace("{slug}", _segment(slug)).replace("{assignment_id}", _segment(assignment))
-    names = FIELDS[path]
     pairs: list[tuple[str, str]] = []
-    if names:
-        for name in draw(st.lists(st.sampled_from(names), max_size=len(names) + 2)):  # repeats allowed
-            valid = known.get(name)
-            pairs.append((name, draw(st.one_of(st.just(valid), HOSTILE) if valid else HOSTILE)))
+    for name in FIELDS[path]:
+        choice = draw(FIELD_CHOICE)
+        valid = known.get(name)
+        if choice == "valid" and valid is not None:
+            pairs.append((name, valid))
+        elif choice in ("hostile", "valid"):
+            pairs.append((name, draw(HOSTILE)))
+        elif choice == "twice":
+            pairs += [(name, valid or draw(HOSTILE)), (name, draw(HOSTILE))]
+    pairs = draw(st.permutations(pairs))
     body = urlencode(pairs).encode()
     if method in ("GET", "HEAD"):
         return method, url + ("?" + body.decode() if body else ""), b""
@@ -91,15 +97,16 @@ def _segment(value: str) -> str:
     return quote(value, safe="") or "x"
 
 
-def test_no_5xx_and_no_change_on_4xx(on_first_plan: OnPlan, client: TestClient, engine: Engine) -> None:
+@pytest.mark.parametrize("path", sorted(FIELDS))
+def test_no_5xx_and_no_change_on_4xx(on_first_plan: OnPlan, client: TestClient, engine: Engine, path: str) -> None:
     _, plan, token, key = on_first_plan
     known = {"csrf": token, "plan": key, "assignment_id": plan.url.path.rsplit("/", 1)[1], "step": "1",
              "value": "1", "decision": "consent", "q-q1": "yes", "q-q2": "pick", "label-1": "1"}
-    routes = _routes(client)
+    methods = _routes(client)[path]
 
-    @hypothesis_settings(max_examples=250, deadline=None, database=None,
+    @hypothesis_settings(max_examples=40, deadline=None, database=None,
                          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-    @given(requests(routes, known))
+    @given(requests(path, methods, known))
     def check(request: tuple[str, str, bytes]) -> None:
         method, url, body = request
         before = snapshot(engine)
