@@ -72,15 +72,16 @@ def _empty_tables(url: str) -> None:
 def settings(request: pytest.FixtureRequest, tmp_path: Path) -> Settings:
     """The platform's settings on a fresh, migrated database: SQLite, then PostgreSQL."""
     # Generous lock waits: these tests check what happens, not how fast, on a shared machine
-    # (test_under_load.py shortens them to check the quick 503).
+    # (test_under_load.py shortens them to check the quick 503). Every TestClient comes from one
+    # address, so the per-address limit of new participants is off (test_identity.py sets it).
+    overrides = {"sqlite_busy_timeout_ms": LOCK_WAIT_MS, "new_participants_per_address": 0}
     if request.param == "sqlite":
-        settings = sqlite_settings(tmp_path, sqlite_busy_timeout_ms=LOCK_WAIT_MS)
+        settings = sqlite_settings(tmp_path, **overrides)
         upgrade(settings)
         return settings
     url = request.getfixturevalue("pg_run_database")
     _empty_tables(url)
-    return Settings(environment="test", database_url=url, secret_key="test-secret-" + "x" * 40,
-                    sqlite_busy_timeout_ms=LOCK_WAIT_MS)
+    return Settings(environment="test", database_url=url, secret_key="test-secret-" + "x" * 40, **overrides)
 
 
 @pytest.fixture

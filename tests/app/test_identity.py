@@ -77,6 +77,7 @@ def test_the_real_participant_resumes_on_a_new_device_with_the_code(settings: Se
 
 
 def test_guessing_resume_codes_is_limited(settings: Settings, client: TestClient) -> None:
+    """Wrong codes are limited per address (10 per 15 minutes), whatever the new-participant limit."""
     import_into(settings, tiny_study())
     form = client.get("/s/tiny/resume")
     statuses = [client.post("/s/tiny/resume", data={"csrf": csrf_of(form.text), "code": f"AAAA-AA{c}{c}"}).status_code
