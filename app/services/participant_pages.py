@@ -37,7 +37,7 @@ from app.services.views import (
     StudyView,
     VersionView,
 )
-from app.services.wording import describe_action, describe_atom, phrase_order
+from app.services.wording import describe_action, describe_atom, phrase_order, phrasebook_of
 
 # Study slugs are package folder names; anything else (a NUL byte, 10 kB of text) names no study
 # and is answered 404 without reaching the database.
@@ -250,6 +250,7 @@ def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: 
     assert plan is not None
     version = _version(session, participant)
     renderer = renderer_name(version.settings)
+    words = phrasebook_of(version)
     shown = set(session.scalars(select(StepShown.step).where(StepShown.assignment_id == assignment.id)))
     labels = dict(session.execute(select(Label.step, Label.value).where(Label.assignment_id == assignment.id)).all())
     done, positions = progress(session, participant)
@@ -258,8 +259,8 @@ def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: 
     fluents = set(plan.animation.get("fluents") or {_predicate(a) for a in plan.animation["initial"]})
     rows = tuple(PlanRow(
         step=k, action=frame["action"], words=describe_action(frame["action"]), shown=k in shown,
-        label=labels.get(k), added=tuple(describe_atom(a, renderer) for a in frame["added"]),
-        deleted=tuple(describe_atom(a, renderer) for a in frame["deleted"]),
+        label=labels.get(k), added=tuple(describe_atom(a, words) for a in frame["added"]),
+        deleted=tuple(describe_atom(a, words) for a in frame["deleted"]),
     ) for k, frame in enumerate(frames, start=1))
     base = f"/s/{study.slug}/plans/{assignment.id}"
     return PlanPage(
@@ -268,11 +269,11 @@ def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: 
         next_unshown=next((r.step for r in rows if not r.shown), None), progress=done,
         position=positions.index(assignment.position) + 1 if assignment.position in positions else None,
         focus_step=focus_step,
-        initial_words=tuple(describe_atom(a, renderer) for a in sorted(
-            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(renderer))),
-        static_words=tuple(describe_atom(a, renderer) for a in plan.animation["initial"]
+        initial_words=tuple(describe_atom(a, words) for a in sorted(
+            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(words))),
+        static_words=tuple(describe_atom(a, words) for a in plan.animation["initial"]
                            if _predicate(a) not in fluents),
-        goal_words=tuple(describe_atom(a, renderer) for a in plan.animation["goal"]),
+        goal_words=tuple(describe_atom(a, words) for a in plan.animation["goal"]),
         player={
             "renderer": renderer, "initial": plan.animation["initial"], "goal": plan.animation["goal"],
             "objects": plan.animation.get("objects", {}), "steps": frames,

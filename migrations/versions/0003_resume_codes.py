@@ -3,7 +3,7 @@
 Existing participants get a fresh code each, so they can resume too.
 
 Revision ID: 0003
-Revises: 0001 (0002 when house's migration lands; see the report)
+Revises: 0002
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0003"
-down_revision: str | None = "0001"
+down_revision: str | None = "0002"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
