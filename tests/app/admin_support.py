@@ -93,8 +93,9 @@ def _template(answered: bool) -> Path:
     from app.migrate import upgrade
 
     folder = Path(tempfile.mkdtemp(prefix="console-template-"))
+    # Twenty participants from one TestClient address: the per-address limit is off.
     settings = Settings(environment="test", database_url=f"sqlite:///{folder / 'template.db'}",
-                        secret_key="test-secret-" + "x" * 40)
+                        secret_key="test-secret-" + "x" * 40, new_participants_per_address=0)
     upgrade(settings)
     package = _car_loaded(1)
     import_car(settings, package)
