@@ -111,6 +111,10 @@ def _template(answered: bool) -> Path:
 def car_database(database_url: str, *, answered: bool) -> Any:
     """Fill the (migrated, empty) SQLite database at `database_url` with a copy of the template
     above; the car package (one plan per participant) it holds."""
+    if not database_url.startswith("sqlite:///"):
+        import pytest
+
+        pytest.skip("the console's template database is copied file to file: SQLite only")
     target = database_url.removeprefix("sqlite:///")
     with sqlite3.connect(_template(answered)) as source, sqlite3.connect(target) as destination:
         source.backup(destination)

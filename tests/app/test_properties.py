@@ -65,7 +65,8 @@ def _routes(client: TestClient) -> dict[str, set[str]]:
 
 
 def test_the_field_table_covers_every_route(client: TestClient) -> None:
-    assert set(_routes(client)) == set(FIELDS)
+    """Every participant route and /healthz (the console's routes have their own role test)."""
+    assert {path for path in _routes(client) if not path.startswith("/admin")} == set(FIELDS)
 
 
 @st.composite
