@@ -93,8 +93,9 @@ def _template(answered: bool) -> Path:
     from app.migrate import upgrade
 
     folder = Path(tempfile.mkdtemp(prefix="console-template-"))
+    # Twenty participants from one TestClient address: the per-address limit is off.
     settings = Settings(environment="test", database_url=f"sqlite:///{folder / 'template.db'}",
-                        secret_key="test-secret-" + "x" * 40)
+                        secret_key="test-secret-" + "x" * 40, new_participants_per_address=0)
     upgrade(settings)
     package = _car_loaded(1)
     import_car(settings, package)
@@ -110,6 +111,10 @@ def _template(answered: bool) -> Path:
 def car_database(database_url: str, *, answered: bool) -> Any:
     """Fill the (migrated, empty) SQLite database at `database_url` with a copy of the template
     above; the car package (one plan per participant) it holds."""
+    if not database_url.startswith("sqlite:///"):
+        import pytest
+
+        pytest.skip("the console's template database is copied file to file: SQLite only")
     target = database_url.removeprefix("sqlite:///")
     with sqlite3.connect(_template(answered)) as source, sqlite3.connect(target) as destination:
         source.backup(destination)
