@@ -131,8 +131,6 @@ def test_type_hints_of_every_public_planner_function_resolve() -> None:
 DATABASE_LAYER = ("app.models", "app.db", "sqlalchemy")
 
 
-@pytest.mark.xfail(strict=True, reason="app/routes/participant.py still runs its own queries; helper "
-                                       "'load' moves them into app/services/ (issue 10, routes that only route)")
 def test_no_route_module_imports_the_database_layer() -> None:
     offenders = []
     for path in sorted((REPO / "app" / "routes").rglob("*.py")):
