@@ -15,7 +15,6 @@ import sys
 import typing
 from pathlib import Path
 
-import pytest
 
 FORBIDDEN = ("app", "fastapi", "sqlalchemy", "starlette", "jinja2", "uvicorn", "alembic", "pydantic")
 REPO = Path(__file__).resolve().parents[2]
