@@ -88,20 +88,16 @@ class _Target:
     url: str
     email: str
     password: str
-    env: dict[str, str] | None   # the local server's environment; None for a server given by URL
+    env: dict[str, str]   # the local server's environment (its database), for the loop's commands
 
 
 @contextmanager
 def _server(config: PilotConfig) -> Iterator[_Target]:
-    """A fresh local server with its own admin, or the server the configuration names."""
+    """A fresh local server with its own admin."""
     if config.url is not None:
-        if not config.admin:
-            raise ValueError("a pilot against --url needs --admin EMAIL (password in EXPLICABLE_ADMIN_PASSWORD)")
-        password = os.environ.get("EXPLICABLE_ADMIN_PASSWORD")
-        if not password:
-            raise ValueError("set EXPLICABLE_ADMIN_PASSWORD to the password of the admin account")
-        yield _Target(config.url, config.admin, password, None)
-        return
+        raise ValueError("piloting on a running server (--url) needs the console's pages for retraining, "
+                         "generation and publishing, which it does not have yet; run the pilot on its own local "
+                         "server (leave out --url)")
     password = secrets.token_urlsafe(18)
     folder = config.out / "server"
     if folder.exists():  # the pilot's own database from an earlier run: every pilot starts afresh
@@ -114,9 +110,6 @@ def _server(config: PilotConfig) -> Iterator[_Target]:
 def command_loop(target: _Target, slug: str, clock: _Clock, *, time_limit: float) -> dict[str, Any]:
     """Retrain, approve the model, generate and publish with the loop's commands, run against the
     local server's database (the same job code the console's jobs run)."""
-    if target.env is None:
-        raise ValueError("the console has no pages for retraining and generation yet: a pilot against --url "
-                         "cannot run them; run the pilot on a local server (without --url)")
     env = target.env
     with clock.stage("retrain"):
         trained = json.loads(cli(env, "study", "retrain", slug, "--json"))
