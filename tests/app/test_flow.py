@@ -11,7 +11,6 @@ from sqlalchemy.orm import Session
 from webtest_support import OnPlan, Walker, csrf_of, import_into, plan_form, tiny_study
 
 from app.config import Settings
-from app.main import create_app
 from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown, Study
 
 

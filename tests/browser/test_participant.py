@@ -201,7 +201,7 @@ def test_label_saved_after_the_connection_comes_back(server: LocalServer, browse
         assert [(label.step, label.value) for label in labels] == [(1, 1), (2, 0)]
 
 
-def test_pages_run_under_the_content_security_policy(server: LiveServer, browser) -> None:  # type: ignore[no-untyped-def]
+def test_pages_run_under_the_content_security_policy(server: LocalServer, browser) -> None:  # type: ignore[no-untyped-def]
     """The CSP allows only the site's own scripts and styles: nothing on the participant pages
     may be refused (an inline script or style would be, and the animation would not run)."""
     page = browser.new_page()
