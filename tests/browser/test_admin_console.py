@@ -16,6 +16,7 @@ import io
 import json
 import re
 import sys
+import time
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,15 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 ADMIN, RESEARCHER, PASSWORD = "admin@example.org", "researcher@example.org", "browser test password"
 KEPT = ["q1", "q2", "q4", "q5", "q6", "q8"]
 
+
+
+def wait_until(page, expression: str, timeout: float = 15.0) -> None:  # type: ignore[no-untyped-def]
+    """Poll `expression` in the page until it holds. (Playwright's wait_for_function evaluates its
+    predicate with eval, which the site's Content-Security-Policy rightly forbids.)"""
+    deadline = time.monotonic() + timeout
+    while not page.evaluate(expression):
+        assert time.monotonic() < deadline, f"still false after {timeout:g} s: {expression}"
+        time.sleep(0.2)
 
 def create_user(server: LiveServer, email: str, role: str) -> None:
     out = cli(server.env, "user", "create", email, "--role", role, "--password-stdin", stdin=PASSWORD + "\n",
@@ -89,13 +99,10 @@ def test_the_admin_watches_the_car_study_fill_approves_the_model_and_exports(ser
         assert done.url.path == "/s/car/done", done.url
         if i in (4, 12):
             # The polled dashboard catches up without a reload.
-            page.wait_for_function(
-                "Number(document.querySelector('#phases tr[data-phase=train] .collected').textContent) >= "
-                f"{(i + 1) * 8}", timeout=15_000)
+            wait_until(page, "Number(document.querySelector('#phases tr[data-phase=train] .collected').textContent)"
+                             f" >= {(i + 1) * 8}")
             seen.append(collected(page))
-    page.wait_for_function(
-        "Number(document.querySelector('#phases tr[data-phase=train] .collected').textContent) === 160",
-        timeout=15_000)
+    wait_until(page, "Number(document.querySelector('#phases tr[data-phase=train] .collected').textContent) === 160")
     assert page.evaluate("window.__sameDocument") is True, "the dashboard updated in place"
     assert seen == sorted(seen) and seen[-1] >= 104 and len(set(seen)) == 3
     audit(page, "the car dashboard after twenty participants")
