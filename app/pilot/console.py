@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import io
 import re
-import time
 import zipfile
 from pathlib import Path
 
@@ -72,14 +71,3 @@ class AdminConsole:
 
     def export(self, slug: str, *, phase: str | None = None) -> bytes:
         return self.browser.download(f"/admin/studies/{slug}/export", params={"phase": phase} if phase else None)
-
-    def wait_for(self, url: str, done: str, *, timeout: float = 1800.0, every: float = 0.5) -> Page:
-        """Poll `url` until its page contains `done` (a finished job's marker)."""
-        deadline = time.monotonic() + timeout
-        while True:
-            page = self.browser.get(url)
-            if done in page.text:
-                return page
-            if time.monotonic() > deadline:
-                raise PilotHTTPError(f"{url}: still not finished after {timeout:.0f} s")
-            time.sleep(every)

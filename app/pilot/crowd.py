@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 from app.pilot.browser import FormBrowser
@@ -14,8 +14,7 @@ __all__ = ["run_crowd"]
 
 
 def run_crowd(url: str, *, slug: str, people: Sequence[SimulatedParticipant], problems: Sequence[Problem],
-              pid_prefix: str, dwell: tuple[float, float] = (0.0, 0.0), concurrency: int = 8,
-              on_done: Callable[[Outcome], None] | None = None) -> list[Outcome]:
+              pid_prefix: str, dwell: tuple[float, float] = (0.0, 0.0), concurrency: int = 8) -> list[Outcome]:
     """Every participant walks the study at `url` on its own connection, `concurrency` at a time;
     the outcomes in participant order. The first participant error stops the crowd with it."""
 
@@ -23,8 +22,6 @@ def run_crowd(url: str, *, slug: str, people: Sequence[SimulatedParticipant], pr
         with FormBrowser.connect(url) as browser:
             outcome = take_part(browser, slug=slug, who=who, problems=problems,
                                 pid=f"{pid_prefix}-{who.number:03d}", dwell=dwell)
-        if on_done is not None:
-            on_done(outcome)
         return outcome
 
     with ThreadPoolExecutor(max_workers=max(1, concurrency)) as pool:
