@@ -14,7 +14,7 @@ from urllib.parse import quote
 
 from fastapi import Depends, Request
 
-from app.deps import SessionDep, SettingsDep
+from app.deps import DatabaseDep, SettingsDep
 from app.errors import AppError, Forbidden
 from app.models import utcnow
 from app.security import check_form_token, issue_form_token
@@ -43,11 +43,9 @@ def secure_cookies(request: Request, settings: SettingsDep) -> bool:
     return settings.environment == "production" or request.url.scheme == "https"
 
 
-def current_user(request: Request, session: SessionDep) -> UserView:
-    token = request.cookies.get(ADMIN_COOKIE)
-    user = session_user(session, token=token, now=utcnow())
-    # The read is over: give the connection back before the route body runs (issue 8).
-    session.commit()
+async def current_user(request: Request, db: DatabaseDep) -> UserView:
+    """The logged-in account, read in one short `db.run` (no connection held across the request)."""
+    user = await db.run(session_user, token=request.cookies.get(ADMIN_COOKIE), now=utcnow())
     if user is None:
         raise LoginRequired(request.url.path if request.method in ("GET", "HEAD") else "/admin")
     return user
@@ -56,7 +54,7 @@ def current_user(request: Request, session: SessionDep) -> UserView:
 ResearcherDep = Annotated[UserView, Depends(current_user)]
 
 
-def admin_user(user: ResearcherDep) -> UserView:
+async def admin_user(user: ResearcherDep) -> UserView:
     if not user.is_admin:
         raise Forbidden("Your account is a researcher's: it can read and export studies; changing them "
                         "takes an admin account.")

@@ -55,3 +55,24 @@ def whole_number(raw: str | None, name: str) -> int:
 
 def optional_whole_number(raw: str | None, name: str) -> int | None:
     return None if raw in (None, "") else whole_number(raw, name)
+
+
+_DECIMAL = re.compile(r"[0-9]{1,9}(\.[0-9]{1,9})?")
+
+
+def optional_decimal(raw: str | None, name: str, *, low: float, high: float) -> float | None:
+    """A non-negative decimal written with ASCII digits and at most one point, within [low, high]."""
+    if raw in (None, ""):
+        return None
+    if _DECIMAL.fullmatch(raw) is None or not low <= float(raw) <= high:
+        raise InvalidInput(f"{name} must be a number from {low:g} to {high:g} written with the digits 0-9 "
+                           f"and a point, not {raw[:20]!r}.")
+    return float(raw)
+
+
+def choice(raw: str | None, name: str, allowed: Iterable[str]) -> str:
+    """A field that must be one of `allowed` (a select's options)."""
+    options = list(allowed)
+    if raw not in options:
+        raise InvalidInput(f"{name} must be one of {', '.join(options)}.")
+    return raw

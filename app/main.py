@@ -27,7 +27,7 @@ from app.config import Settings, get_settings, project_root
 from app.db import Database
 from app.deps import Limits
 from app.errors import AppError, DatabaseBusy, NoSession, PayloadTooLarge, TooManyRequests
-from app.routes import admin, participant
+from app.routes import admin, loop, participant
 from app.schemas import ErrorBody, Health
 from app.templating import file_version, is_htmx, render
 
@@ -201,6 +201,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app.include_router(participant.router)
     admin.register(app)
+    loop.register(app)
     app.mount("/static", VersionedStatic(directory=str(project_root() / "static")), name="static")
     app.add_middleware(SecurityHeaders, production=settings.is_production)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)

@@ -75,6 +75,8 @@ def pilot(
         if not json_output:
             typer.echo(f"[{time.perf_counter() - started:7.1f} s] {name}", err=True)
 
+    if sweep is not None and url is not None:
+        fail("--sweep runs independent pilots, each on a fresh local server of its own; leave out --url")
     try:
         if sweep is not None:
             data = run_sweep(config, _counts(sweep), seeds=seeds, parallel=parallel, search_seconds=search_seconds,

@@ -88,40 +88,41 @@ class _Target:
     url: str
     email: str
     password: str
-    env: dict[str, str]   # the local server's environment (its database), for the loop's commands
 
 
 @contextmanager
 def _server(config: PilotConfig) -> Iterator[_Target]:
-    """A fresh local server with its own admin."""
+    """The server to pilot on: `config.url` with its admin (password in EXPLICABLE_ADMIN_PASSWORD),
+    or a fresh local server with an admin of its own."""
     if config.url is not None:
-        raise ValueError("piloting on a running server (--url) needs the console's pages for retraining, "
-                         "generation and publishing, which it does not have yet; run the pilot on its own local "
-                         "server (leave out --url)")
+        password = os.environ.get("EXPLICABLE_ADMIN_PASSWORD", "")
+        if not config.admin or not password:
+            raise ValueError("piloting on --url needs --admin EMAIL, an admin account on that server, and its "
+                             "password in the environment variable EXPLICABLE_ADMIN_PASSWORD")
+        yield _Target(config.url.rstrip("/"), config.admin, password)
+        return
     password = secrets.token_urlsafe(18)
     folder = config.out / "server"
     if folder.exists():  # the pilot's own database from an earlier run: every pilot starts afresh
         shutil.rmtree(folder)
     with local_server(folder) as server:
         cli(server.env, "user", "create", PILOT_ADMIN, "--role", "admin", "--password-stdin", stdin=password + "\n")
-        yield _Target(server.url, PILOT_ADMIN, password, server.env)
+        yield _Target(server.url, PILOT_ADMIN, password)
 
 
-def command_loop(target: _Target, slug: str, clock: _Clock, *, time_limit: float) -> dict[str, Any]:
-    """Retrain, approve the model, generate and publish with the loop's commands, run against the
-    local server's database (the same job code the console's jobs run)."""
-    env = target.env
+def console_loop(console: AdminConsole, slug: str, clock: _Clock, *, time_limit: float) -> dict[str, Any]:
+    """Retrain, approve the model, generate and publish as an admin does on the console's
+    "Models and plans" page: each step a form, each job watched on its page until it is done."""
     with clock.stage("retrain"):
-        trained = json.loads(cli(env, "study", "retrain", slug, "--json"))
-    result = trained.get("result") or {}
+        result = console.wait_job(console.retrain(slug))["result"] or {}
     chosen = next((s for s in result.get("scores", []) if s["algorithm"] == result.get("chosen")), {})
-    cli(env, "study", "approve-model", slug, str(result["model_version"]))
+    console.approve_model(slug, int(result["model_version"]))
     with clock.stage("generate"):
-        cli(env, "study", "generate", slug, "--json", "--time-limit", str(time_limit))
+        generation = console.wait_job(console.generate(slug, time_limit=time_limit), timeout=3600 + 30 * time_limit)
     with clock.stage("publish"):
-        cli(env, "study", "publish", slug, "--json", "--no-switch")
+        console.publish(slug, int(generation["id"]), switch_phase=False)
     return {"heldout_r2": chosen.get("heldout_r2"), "algorithm": result.get("chosen"),
-            "model_version": result.get("model_version")}
+            "model_version": result.get("model_version"), "generation_job": generation["id"]}
 
 
 def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = None,
@@ -147,7 +148,7 @@ def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = N
                       dwell=config.dwell, concurrency=config.concurrency)
         with clock.stage("human_model"):
             console.approve_human_model(slug)
-        model_meta = command_loop(target, slug, clock, time_limit=search_seconds)
+        model_meta = console_loop(console, slug, clock, time_limit=search_seconds)
         console.switch_phase(slug, "test")
         with clock.stage("test"):
             testers = population(models, config.test_participants, noise=config.noise, seed=config.seed + 1)

@@ -26,7 +26,7 @@ from app.admin_deps import (
     login_url,
     secure_cookies,
 )
-from app.deps import SessionDep, SettingsDep
+from app.deps import DatabaseDep, SettingsDep
 from app.errors import InvalidInput
 from app.security import check_form_token, issue_form_token, new_secret
 from app.services import accounts, dashboard, human_models, study_admin, zip_import
@@ -77,13 +77,13 @@ def _login_page(request: Request, settings: SettingsDep, *, next_url: str, email
 
 
 @router.get("/login")
-def login_form(request: Request, settings: SettingsDep,
+async def login_form(request: Request, settings: SettingsDep,
                next: Annotated[str | None, Query(max_length=500)] = None) -> Response:  # noqa: A002
     return _login_page(request, settings, next_url=_safe_next(next))
 
 
 @router.post("/login")
-def login(request: Request, session: SessionDep, settings: SettingsDep,
+async def login(request: Request, db: DatabaseDep, settings: SettingsDep,
           email: Annotated[str, Form(max_length=254)] = "", password: Annotated[str, Form(max_length=1024)] = "",
           csrf: Annotated[str, Form(max_length=200)] = "",
           next: Annotated[str, Form(max_length=500)] = "/admin") -> Response:  # noqa: A002
@@ -93,7 +93,7 @@ def login(request: Request, session: SessionDep, settings: SettingsDep,
                                   address_failures=settings.login_failures_per_address,
                                   window=timedelta(seconds=settings.login_window_seconds))
     address = request.client.host if request.client else "unknown"
-    outcome = accounts.login(session, email=email, password=password, address=address, policy=policy)
+    outcome = await db.run(accounts.login, email=email, password=password, address=address, policy=policy)
     target = _safe_next(next)
     if outcome.retry_after is not None:
         error = accounts.LoginLocked(outcome.retry_after).message
@@ -110,8 +110,8 @@ def login(request: Request, session: SessionDep, settings: SettingsDep,
 
 
 @router.post("/logout")
-def logout(request: Request, user: ResearcherFormDep, session: SessionDep) -> Response:
-    accounts.end_session(session, token=request.cookies.get(ADMIN_COOKIE))
+async def logout(request: Request, user: ResearcherFormDep, db: DatabaseDep) -> Response:
+    await db.run(accounts.end_session, token=request.cookies.get(ADMIN_COOKIE))
     response = _see_other("/admin/login")
     response.delete_cookie(ADMIN_COOKIE, path="/admin")
     return response
@@ -121,48 +121,48 @@ def logout(request: Request, user: ResearcherFormDep, session: SessionDep) -> Re
 
 
 @router.get("")
-def studies(request: Request, user: ResearcherDep, session: SessionDep, settings: SettingsDep) -> Response:
-    return _page(request, settings, user, "studies.html", {"studies": dashboard.study_list(session)})
+async def studies(request: Request, user: ResearcherDep, db: DatabaseDep, settings: SettingsDep) -> Response:
+    return _page(request, settings, user, "studies.html", {"studies": await db.run(dashboard.study_list)})
 
 
 @router.post("/import")
-def import_package(request: Request, user: AdminFormDep, session: SessionDep, settings: SettingsDep,
+async def import_package(request: Request, user: AdminFormDep, db: DatabaseDep, settings: SettingsDep,
                    package: Annotated[UploadFile, File()]) -> Response:
     if package.size is not None and package.size > MAX_UPLOAD_BYTES:
         raise InvalidInput(f"{package.filename}: the upload is larger than {MAX_UPLOAD_BYTES} bytes. "
                            "Nothing was imported.")
-    result = zip_import.import_zip(session, stream=package.file, filename=package.filename or "package.zip")
+    result = await db.run(zip_import.import_zip, stream=package.file, filename=package.filename or "package.zip")
     return _page(request, settings, user, "studies.html", {
-        "studies": dashboard.study_list(session), "imported": result})
+        "studies": await db.run(dashboard.study_list), "imported": result})
 
 
 @router.get("/studies/{slug}")
-def study_dashboard(request: Request, slug: Slug, user: ResearcherDep, session: SessionDep,
-                    settings: SettingsDep) -> Response:
-    view = dashboard.dashboard(session, slug=slug)
+async def study_dashboard(request: Request, slug: Slug, user: ResearcherDep, db: DatabaseDep,
+                          settings: SettingsDep) -> Response:
+    view = await db.run(dashboard.dashboard, slug=slug)
     return _page(request, settings, user, "dashboard.html", {"d": view},
                  block="live" if is_htmx(request) else None)
 
 
 @router.get("/studies/{slug}/live")
-def study_live(request: Request, slug: Slug, user: ResearcherDep, session: SessionDep,
-               settings: SettingsDep) -> Response:
+async def study_live(request: Request, slug: Slug, user: ResearcherDep, db: DatabaseDep,
+                     settings: SettingsDep) -> Response:
     """The dashboard's changing part, polled by htmx."""
-    return _page(request, settings, user, "dashboard.html", {"d": dashboard.dashboard(session, slug=slug)},
+    return _page(request, settings, user, "dashboard.html", {"d": await db.run(dashboard.dashboard, slug=slug)},
                  block="live")
 
 
 @router.post("/studies/{slug}/open")
-def open_study(slug: Slug, user: AdminFormDep, session: SessionDep,
-               state: Annotated[str, Form(pattern="^(open|closed)$")]) -> Response:
-    study_admin.open_or_close(session, slug=slug, is_open=state == "open")
+async def open_study(slug: Slug, user: AdminFormDep, db: DatabaseDep,
+                     state: Annotated[str, Form(pattern="^(open|closed)$")]) -> Response:
+    await db.run(study_admin.open_or_close, slug=slug, is_open=state == "open")
     return _see_other(f"/admin/studies/{slug}")
 
 
 @router.post("/studies/{slug}/phase")
-def switch_phase(slug: Slug, user: AdminFormDep, session: SessionDep,
-                 phase: Annotated[str, Form(pattern="^(train|test)$")]) -> Response:
-    study_admin.switch_phase(session, slug=slug, phase=phase)
+async def switch_phase(slug: Slug, user: AdminFormDep, db: DatabaseDep,
+                       phase: Annotated[str, Form(pattern="^(train|test)$")]) -> Response:
+    await db.run(study_admin.switch_phase, slug=slug, phase=phase)
     return _see_other(f"/admin/studies/{slug}")
 
 
@@ -170,33 +170,32 @@ def switch_phase(slug: Slug, user: AdminFormDep, session: SessionDep,
 
 
 @router.get("/studies/{slug}/human-model")
-def human_model(request: Request, slug: Slug, user: ResearcherDep, session: SessionDep,
-                settings: SettingsDep) -> Response:
+async def human_model(request: Request, slug: Slug, user: ResearcherDep, db: DatabaseDep,
+                      settings: SettingsDep) -> Response:
     """The M_H the collected answers imply, as diffs, with the approve button for admins."""
-    proposal = human_models.propose(session, slug=slug)
-    versions = human_models.list_versions(session, slug=slug)
+    proposal, versions = await db.run(human_models.review, slug=slug)
     return _page(request, settings, user, "human_model.html", {"p": proposal, "versions": versions})
 
 
 @router.post("/studies/{slug}/human-model")
-def approve_human_model(slug: Slug, user: AdminFormDep, session: SessionDep,
-                        reviewed: Annotated[str, Form(pattern="^[0-9a-f]{64}$")]) -> Response:
-    version = human_models.approve_proposal(session, slug=slug, reviewed_sha256=reviewed, approver=user,
-                                            approver_name=user.email)
+async def approve_human_model(slug: Slug, user: AdminFormDep, db: DatabaseDep,
+                              reviewed: Annotated[str, Form(pattern="^[0-9a-f]{64}$")]) -> Response:
+    version = await db.run(human_models.approve_proposal, slug=slug, reviewed_sha256=reviewed, approver=user,
+                           approver_name=user.email)
     return _see_other(f"/admin/studies/{slug}/human-models/{version.number}")
 
 
 @router.get("/studies/{slug}/human-models/{number}")
-def human_model_version(request: Request, slug: Slug, number: Annotated[int, Path(ge=1, le=1_000_000)],
-                        user: ResearcherDep, session: SessionDep, settings: SettingsDep) -> Response:
-    version = human_models.get_version(session, slug=slug, number=number)
+async def human_model_version(request: Request, slug: Slug, number: Annotated[int, Path(ge=1, le=1_000_000)],
+                              user: ResearcherDep, db: DatabaseDep, settings: SettingsDep) -> Response:
+    version = await db.run(human_models.get_version, slug=slug, number=number)
     return _page(request, settings, user, "human_model_version.html", {"slug": slug, "v": version})
 
 
 @router.get("/studies/{slug}/human-models/{number}/pddl")
-def human_model_pddl(slug: Slug, number: Annotated[int, Path(ge=1, le=1_000_000)], user: ResearcherDep,
-                     session: SessionDep) -> Response:
-    version = human_models.get_version(session, slug=slug, number=number)
+async def human_model_pddl(slug: Slug, number: Annotated[int, Path(ge=1, le=1_000_000)], user: ResearcherDep,
+                           db: DatabaseDep) -> Response:
+    version = await db.run(human_models.get_version, slug=slug, number=number)
     return Response(version.pddl, media_type="text/plain; charset=utf-8", headers={
         "Content-Disposition": f'attachment; filename="{slug}-human-model-v{number}.pddl"'})
 
@@ -205,12 +204,12 @@ def human_model_pddl(slug: Slug, number: Annotated[int, Path(ge=1, le=1_000_000)
 
 
 @router.get("/studies/{slug}/export")
-def export(slug: Slug, user: ResearcherDep, session: SessionDep,
+async def export(slug: Slug, user: ResearcherDep, db: DatabaseDep,
            phase: Annotated[str | None, Query(pattern="^(train|test|)$")] = None,
            version: Annotated[int | None, Query(ge=1, le=1_000_000)] = None,
            prolific_ids: Annotated[bool, Query()] = False) -> Response:
     """The study's data as one zip (see `app.services.export`)."""
-    data = export_zip(session, slug=slug, options=ExportOptions(
+    data = await db.run(export_zip, slug=slug, options=ExportOptions(
         phase=phase or None, version=version, prolific_ids=prolific_ids))
     suffix = f"-{phase}" if phase else ""
     return Response(data, media_type="application/zip", headers={

@@ -273,6 +273,11 @@ def list_versions(session: Session, *, slug: str) -> list[HumanVersionView]:
             for r in rows]
 
 
+def review(session: Session, *, slug: str) -> tuple[Proposal, list[HumanVersionView]]:
+    """What the review page shows: the proposal and every approved version (one session)."""
+    return propose(session, slug=slug), list_versions(session, slug=slug)
+
+
 def get_version(session: Session, *, slug: str, number: int) -> HumanVersionView:
     for view in list_versions(session, slug=slug):
         if view.number == number:

@@ -25,6 +25,9 @@ from planner.features import LabelRow, plan_scores, write_labels
 from planner.results import PlanOutcome, ProblemOutcome, Results, compare
 
 
+FIGURES = ("test_scores.svg", "test_costs.svg", "search_curve.svg")
+
+
 @dataclass(frozen=True)
 class ResultsReport:
     slug: str
@@ -42,7 +45,9 @@ class ResultsReport:
                 "labels": len(self.labels), **self.results.as_json()}
 
 
-def study_results(session: Session, *, slug: str, with_figures: bool = True) -> ResultsReport:
+def study_results(session: Session, *, slug: str, with_figures: bool | tuple[str, ...] = True) -> ResultsReport:
+    """The results of the latest publication; `with_figures` True draws every figure, a tuple of
+    file names only those (a page's one image), False none."""
     from app.services.generation import problem_results
 
     stored = load_stored(session, slug)
@@ -63,10 +68,13 @@ def study_results(session: Session, *, slug: str, with_figures: bool = True) -> 
                                                   for r in ("explicable", "optimal"))))
     results = compare(outcomes)
     figures: dict[str, str] = {}
-    if with_figures:
-        rows = results.as_json()["problems"]
+    wanted = FIGURES if with_figures is True else (with_figures or ())
+    rows = results.as_json()["problems"]
+    if "test_scores.svg" in wanted:
         figures["test_scores.svg"] = scores_figure(rows)
+    if "test_costs.svg" in wanted:
         figures["test_costs.svg"] = costs_figure(rows)
+    if "search_curve.svg" in wanted:
         curves = {k: [list(p) for p in g.curve] for k, g in problem_results(session, job_id=publication.job_id).items()}
         figures["search_curve.svg"] = curve_figure(curves)
     return ResultsReport(slug, publication.id, publication.job_id, publication.model_version,

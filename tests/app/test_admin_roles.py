@@ -56,6 +56,20 @@ CASES: dict[tuple[str, str], tuple[bool, dict[str, str] | None, Any, int]] = {
     ("POST", "/admin/studies/{slug}/human-model"): (True, {"reviewed": "REVIEWED"}, None, 303),
     ("POST", "/admin/import"): (True, {}, "ZIP", 200),
     ("POST", "/admin/logout"): (False, {}, None, 303),
+    # The loop (app/routes/loop.py). No job, model version or publication exists in this
+    # database, so an admin reaching those gets the service's 404 / 422, past the role check.
+    ("GET", "/admin/studies/{slug}/loop"): (False, None, None, 200),
+    ("GET", "/admin/studies/{slug}/results"): (False, None, None, 200),
+    ("GET", "/admin/studies/{slug}/results/{figure}.svg"): (False, None, None, 404),
+    ("GET", "/admin/jobs/{job_id}"): (False, None, None, 404),
+    ("GET", "/admin/jobs/{job_id}/figures/{figure}.svg"): (False, None, None, 404),
+    ("POST", "/admin/jobs/{job_id}/cancel"): (True, {}, None, 404),
+    ("POST", "/admin/jobs/{job_id}/rerun"): (True, {}, None, 404),
+    ("POST", "/admin/jobs/{job_id}/pick"): (True, {"problem": "p", "choice": "c0"}, None, 404),
+    ("POST", "/admin/studies/{slug}/retrain"): (True, {"algorithm": "ridge"}, None, 303),
+    ("POST", "/admin/studies/{slug}/models/{number}/approve"): (True, {}, None, 404),
+    ("POST", "/admin/studies/{slug}/generate"): (True, {}, None, 422),
+    ("POST", "/admin/studies/{slug}/publish"): (True, {}, None, 404),
 }
 # Reachable without a login (the login page itself).
 PUBLIC = {("GET", "/admin/login"), ("POST", "/admin/login")}
@@ -76,7 +90,8 @@ def admin_routes(app: Any) -> list[tuple[str, str]]:
 
 def _call(client: TestClient, method: str, path: str, case: tuple[bool, Any, Any, int], token: str | None,
           reviewed: str) -> Any:
-    url = path.replace("{slug}", "car").replace("{number}", "1")
+    url = (path.replace("{slug}", "car").replace("{number}", "1").replace("{job_id}", "1")
+           .replace("{figure}", "test_scores"))
     if method == "GET":
         return client.get(url)
     _, data, files, _ = case
