@@ -3,7 +3,11 @@
 - 20 training and 10 test participants at noise 0.1 recover every question M_H* decides, the
   explicable plans score higher than the optimal ones where they differ, and the report's numbers
   equal a recomputation from the study's own export;
-- an M_H* that differs in something no answer can express shows it as not recoverable.
+- an M_H* that differs in something no answer can express shows it as not recoverable (piloted
+  with `--url` on a server that is already running).
+
+Every admin step (import, approve M_H, retrain, approve the model, generate, publish, export)
+goes through the console's pages, as in a browser.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from app.pilot.run import PilotConfig, run_pilot
-from app.pilot.server import cli
+from app.pilot.server import cli, local_server
 from planner.edits import Edit, apply_edits
 from planner.pddl.printer import print_domain
 from planner.study import load_study, reference_human
@@ -70,13 +74,25 @@ def test_a_pilot_of_the_car_study_recovers_the_model_and_its_numbers_come_from_t
         json.loads(versions[-1]["winners"])
 
 
-def test_a_change_no_answer_can_express_is_reported_as_not_recoverable(tmp_path: Path) -> None:
+def test_a_change_no_answer_can_express_is_reported_as_not_recoverable_piloting_a_running_server(
+        tmp_path: Path) -> None:
+    """`explicable pilot --url --admin` on a server that is already running (without the study,
+    which the pilot imports through the console)."""
     car = load_study(CAR)
     truth = apply_edits(reference_human(car)[0], [Edit(op="set_cost", action="leftlightoff", cost=3)])
     path = tmp_path / "true-human.pddl"
     path.write_text(print_domain(truth), encoding="utf-8")
-    report = run_pilot(PilotConfig(study=CAR, participants=8, test_participants=3, noise=0.0, seed=1,
-                                   out=tmp_path / "pilot", true_human=path), search_seconds=10)
+    password = "running server admin password"
+    with local_server(tmp_path / "server") as server:
+        cli(server.env, "user", "create", "lab-admin@example.org", "--role", "admin", "--password-stdin",
+            stdin=password + "\n")
+        env = {**os.environ, "EXPLICABLE_ADMIN_PASSWORD": password}
+        with pytest.raises(RuntimeError, match="EXPLICABLE_ADMIN_PASSWORD"):
+            cli(os.environ.copy(), "pilot", str(CAR), "--url", server.url, "--admin", "lab-admin@example.org")
+        report = json.loads(cli(env, "pilot", str(CAR), "--url", server.url, "--admin", "lab-admin@example.org",
+                                "--participants", "8", "--test-participants", "3", "--noise", "0", "--seed", "1",
+                                "--true-human", str(path), "--out", str(tmp_path / "pilot"),
+                                "--search-seconds", "10", "--json"))
     assert report["edits"]["not_expressible"] == ["leftlightoff: cost 1 -> 3"]
     assert report["edits"]["missed"] == report["edits"]["not_expressible"]
     assert all(q["recovered"] for q in report["questions"] if q["true_answer"] is not None)

@@ -149,6 +149,7 @@ def test_the_admin_runs_the_loop_from_the_dashboard(car_server: LocalServer, bro
     table = page.locator("section.problem").filter(has=page.locator("tr[data-choice]:not(.wins) button")).first
     problem = table.get_attribute("id").removeprefix("problem-")
     before = page.locator(f"#problems tr[data-problem='{problem}'] .pick").inner_text()
+    table.locator("summary").first.click()
     table.locator("tr[data-choice]:not(.wins) button").first.click()
     page.wait_for_url(f"**/admin/jobs/{generation}#problem-{problem}")
     after = page.locator(f"#problems tr[data-problem='{problem}'] .pick").inner_text()
