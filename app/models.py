@@ -120,6 +120,9 @@ class StudyVersion(Base):
     wording_text: Mapped[str] = mapped_column(Text, default="", server_default="")
     wording: Mapped[list[Any]] = mapped_column(default=list, server_default=text("'[]'"))
     imported_at: Mapped[datetime] = mapped_column(default=utcnow)
+    # The package's files as a zip (`planner.package_files.zip_folder`), revision 0007; NULL for
+    # versions imported before.
+    package_zip: Mapped[bytes | None] = mapped_column(LargeBinary, default=None, deferred=True)
 
     study: Mapped[Study] = relationship(back_populates="versions")
     problems: Mapped[list[Problem]] = relationship(back_populates="version", order_by="Problem.id")

@@ -7,7 +7,9 @@ misspelt setting never silently falls back to its default.
 
 from __future__ import annotations
 
+import io
 import tomllib
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -52,3 +54,13 @@ def string_value(table: Mapping[str, Any], key: str, where: Path | str, required
     if not isinstance(value, str) or (required and not value.strip()):
         raise StudyError(f"{where}: '{key}' must be a non-empty string")
     return value.strip()
+
+
+def zip_folder(folder: Path) -> bytes:
+    """The package folder's files as a zip, each under `<folder name>/` (sorted, no caches): what
+    the console's import form takes and what a study version keeps of its package."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+            archive.write(path, f"{folder.name}/{path.relative_to(folder).as_posix()}")
+    return buffer.getvalue()

@@ -86,6 +86,12 @@ class TaskContext:
             self._interruptible += 1
         try:
             yield
+        except SystemError as error:
+            # The cancel arrived inside a compiled (numba) kernel: CPython reports the pending
+            # JobCancelled as "returned a result with an exception set". It is still the cancel.
+            if self._cancelled.is_set():
+                raise JobCancelled(self.key) from error
+            raise
         finally:
             with self._lock:
                 self._interruptible -= 1

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from app.jobs.context import TaskContext
 
 #: Modules whose import registers job kinds (kept here, not scattered: one place to look).
-KIND_MODULES = ("app.services.retraining", "app.services.generation")
+KIND_MODULES = ("app.services.retraining", "app.services.generation", "app.services.pilot_jobs")
 #: Extra modules to import, comma-separated (plug-in kinds; the tests' workers use it).
 EXTRA_MODULES_ENV = "EXPLICABLE_JOB_MODULES"
 

@@ -7,28 +7,18 @@ researcher will use, and works against any Explicable server the admin can log i
 
 from __future__ import annotations
 
-import io
 import re
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
 from app.pilot.browser import FormBrowser, Page, PilotHTTPError
+from planner.package_files import zip_folder
 
-__all__ = ["AdminConsole", "zip_package"]
+__all__ = ["AdminConsole"]
 
 _VERSION_PATH = re.compile(r"/human-models/(\d+)$")
 _JOB_PATH = re.compile(r"^/admin/jobs/(\d+)$")
-
-
-def zip_package(folder: Path) -> bytes:
-    """A study package folder as the zip the console's import form takes (files only, sorted)."""
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for path in sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
-            archive.write(path, f"{folder.name}/{path.relative_to(folder).as_posix()}")
-    return buffer.getvalue()
 
 
 class AdminConsole:
@@ -50,7 +40,7 @@ class AdminConsole:
     def import_package(self, folder: Path) -> Page:
         page = self.browser.get("/admin")
         return self.browser.submit(page, page.form("/admin/import"),
-                                   files={"package": (f"{folder.name}.zip", zip_package(folder), "application/zip")})
+                                   files={"package": (f"{folder.name}.zip", zip_folder(folder), "application/zip")})
 
     def dashboard(self, slug: str) -> Page:
         return self.browser.get(f"/admin/studies/{slug}")

@@ -19,7 +19,7 @@ from app.admin_deps import AdminFormDep, ResearcherDep, form_token
 from app.deps import DatabaseDep, SettingsDep
 from app.forms import choice, optional_decimal, optional_whole_number, read_form, whole_number
 from app.services import jobs as job_service
-from app.services import loop_pages
+from app.services import loop_pages, pilot_jobs
 from app.services.accounts import UserView
 from app.services.publish import publish
 from app.templating import is_htmx, render
@@ -29,8 +29,8 @@ router = APIRouter(prefix="/admin")
 Slug = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9_-]+$")]
 JobId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 Figure = Annotated[str, Path(max_length=40, pattern=r"^[a-z_]+$")]
-# matplotlib's SVG styles its shapes with style attributes and a <style> element; an SVG shown
-# through <img> runs no script, so its own policy allows inline styles and nothing else.
+# matplotlib's SVG styles its shapes with style attributes and a <style> element (so does a pilot's
+# report.html); neither holds any script, so their own policy allows inline styles and nothing else.
 SVG_POLICY = "default-src 'none'; style-src 'unsafe-inline'; img-src data:"
 
 
@@ -109,6 +109,27 @@ async def publish_test_phase(request: Request, slug: Slug, user: AdminFormDep, d
     return _see_other(f"/admin/studies/{slug}/loop#publish")
 
 
+@router.post("/studies/{slug}/pilot")
+async def pilot(request: Request, slug: Slug, user: AdminFormDep, db: DatabaseDep,
+                settings: SettingsDep) -> Response:
+    """A pilot (or a sweep of pilots) with simulated participants, on a throwaway server."""
+    form = await read_form(request)
+    sweep_text = form.get("sweep", "").replace(" ", "")
+    sweep = [whole_number(n, "sweep") for n in sweep_text.split(",")] if sweep_text else None
+    participants = optional_whole_number(form.get("participants"), "participants")
+    test_participants = optional_whole_number(form.get("test_participants"), "test_participants")
+    noise = optional_decimal(form.get("noise"), "noise", low=0, high=1)
+    seconds = optional_decimal(form.get("search_seconds"), "search_seconds", low=0.1, high=3600)
+    job = await db.run(loop_pages.start_pilot, settings=settings, slug=slug,
+                       participants=20 if participants is None else participants,
+                       test_participants=10 if test_participants is None else test_participants,
+                       noise=0.1 if noise is None else noise,
+                       seed=optional_whole_number(form.get("seed"), "seed") or 0,
+                       search_seconds=20.0 if seconds is None else seconds, sweep=sweep,
+                       seeds=optional_whole_number(form.get("seeds"), "seeds") or 1, started_by=user.email)
+    return _see_other(f"/admin/jobs/{job.id}")
+
+
 # --- results ------------------------------------------------------------------------------------------
 
 
@@ -144,6 +165,15 @@ async def job(request: Request, job_id: JobId, user: ResearcherDep, db: Database
 @router.get("/jobs/{job_id}/figures/{figure}.svg")
 async def job_figure(job_id: JobId, figure: Figure, user: ResearcherDep, db: DatabaseDep) -> Response:
     return _svg(await db.run(loop_pages.job_figure, job_id=job_id, name=f"{figure}.svg"))
+
+
+@router.get("/jobs/{job_id}/reports/{key}.html")
+async def pilot_report(job_id: JobId, key: Annotated[str, Path(pattern=r"^n[0-9]{1,4}-s[0-9]{1,9}$")],
+                       user: ResearcherDep, db: DatabaseDep) -> Response:
+    """One pilot run's report.html (its own styles and inline SVG figures, no script)."""
+    html = await db.run(pilot_jobs.report_html, job_id=job_id, key=key)
+    return Response(html, media_type="text/html; charset=utf-8", headers={
+        "Content-Security-Policy": SVG_POLICY, "Cache-Control": "no-store"})
 
 
 @router.post("/jobs/{job_id}/cancel")

@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session
 
 from app.models import Plan, PlanSlot, Problem, Study, StudyVersion
 from app.services.animation import plan_animation
+from planner.package_files import zip_folder
 
 if TYPE_CHECKING:
     from planner.study import Study as StudyPackage
@@ -137,6 +138,7 @@ def import_package(session: Session, package: StudyPackage) -> ImportResult:
         source_path=str(package.root),
         wording_text=package.wording_text,
         wording=[[predicate, template] for predicate, template in package.wording.items()],
+        package_zip=zip_folder(package.root),
     )
     session.add(version)
     session.flush()

@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session
 from app.config import Settings
 from app.errors import InvalidInput, NotFound
 from app.models import Assignment, Plan, Publication
-from app.services import generation, human_models, retraining
+from app.services import generation, human_models, pilot_jobs, retraining
 from app.services.figures import curve_figure, predicted_observed_figure
 from app.services.jobs import JobView, get_job, list_jobs, start_job
 from app.services.model_versions import ModelVersionView, approve_model, approved_model, list_models
@@ -28,7 +28,7 @@ from app.services.study_package import latest_version
 from planner.generate import DEFAULT_MARGIN, DEFAULT_TOLERANCE, ProblemGeneration, ScoredPlan
 from planner.learning import ALGORITHMS
 
-JOB_FIGURES = {"retrain": ("predicted.svg",), "generate": ("curve.svg",)}
+JOB_FIGURES = {"retrain": ("predicted.svg",), "generate": ("curve.svg",), "pilot": ("power.svg",)}
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,15 @@ def start_retrain(session: Session, *, settings: Settings, slug: str, algorithm:
     return start_job(session, settings, kind=retraining.KIND, parameters=params, started_by=started_by)
 
 
+def start_pilot(session: Session, *, settings: Settings, slug: str, participants: int, test_participants: int,
+                noise: float, seed: int, search_seconds: float, sweep: list[int] | None, seeds: int,
+                started_by: str) -> JobView:
+    latest_version(session, slug)  # a missing study is a 404 before any job row
+    params = pilot_jobs.parameters(study=slug, participants=participants, test_participants=test_participants,
+                                   noise=noise, seed=seed, search_seconds=search_seconds, sweep=sweep, seeds=seeds)
+    return start_job(session, settings, kind=pilot_jobs.KIND, parameters=params, started_by=started_by)
+
+
 def start_generation(session: Session, *, settings: Settings, slug: str, margin: int, max_cost: int | None,
                      tolerance: float | None, time_limit: float, started_by: str) -> JobView:
     params = generation.parameters(session, study=slug, margin=margin, max_cost=max_cost, tolerance=tolerance,
@@ -183,11 +192,29 @@ class RetrainView:
 
 
 @dataclass(frozen=True)
+class PilotRun:
+    """One pilot run of a pilot job, as its row in the job page's table."""
+
+    key: str
+    participants: int
+    seed: int
+    questions_recovered: int
+    questions_decided: int
+    missed: tuple[str, ...]
+    wrongly_added: tuple[str, ...]
+    heldout_r2: float | None
+    score_gap: float | None
+    p_value: float | None
+    seconds: float
+
+
+@dataclass(frozen=True)
 class JobPage:
     job: JobView
     slug: str | None
     retrain: RetrainView | None
     problems: tuple[ProblemRows, ...]     # generation: every problem with a result so far
+    pilot: tuple[PilotRun, ...]           # pilot: every finished run
     figures: tuple[str, ...]
     publishable: bool
     published: bool
@@ -237,10 +264,23 @@ def job_page(session: Session, *, job_id: int) -> JobPage:
         problems = tuple(_problem_rows(gen, entries.get(name))
                          for name, gen in generation.problem_results(session, job_id=job_id).items())
         published = session.scalar(select(Publication.id).where(Publication.job_id == job_id).limit(1)) is not None
+    pilot = tuple(_pilot_run(r) for r in pilot_jobs.report_rows(session, job_id=job_id)) \
+        if job.kind == pilot_jobs.KIND else ()
     figures = tuple(name for name in JOB_FIGURES.get(job.kind, ())
-                    if (retrain is not None and retrain.samples) or problems)
-    return JobPage(job, slug, retrain, problems, figures,
+                    if (retrain is not None and retrain.samples) or problems or len(pilot) > 1)
+    return JobPage(job, slug, retrain, problems, pilot, figures,
                    publishable=job.kind == generation.KIND and job.status == "succeeded", published=published)
+
+
+def _pilot_run(row: dict[str, Any]) -> PilotRun:
+    from app.pilot.sweep import summarise
+
+    report = row["report"]
+    return PilotRun(row["key"], int(row["participants"]), int(row["seed"]), int(report["questions_recovered"]),
+                    int(report["questions_decided"]), tuple(report["edits"]["missed"]),
+                    tuple(report["edits"]["wrongly_added"]), report.get("heldout_r2"),
+                    summarise(report)["score_gap"], (report.get("wilcoxon") or {}).get("p_value"),
+                    float(report["seconds"]["total"]))
 
 
 def job_figure(session: Session, *, job_id: int, name: str) -> str:
@@ -254,6 +294,14 @@ def job_figure(session: Session, *, job_id: int, name: str) -> str:
         if not points:
             raise NotFound(f"job {job_id} has no trained model to plot yet")
         return predicted_observed_figure(points)
+    if job.kind == pilot_jobs.KIND:
+        from app.pilot.sweep import power_curve, summarise
+
+        rows = [{"participants": r["participants"], **summarise(r["report"])}
+                for r in pilot_jobs.report_rows(session, job_id=job_id)]
+        if len(rows) < 2:
+            raise NotFound(f"job {job_id} has fewer than two pilot runs to draw a curve through")
+        return power_curve(rows)
     curves = {k: [list(p) for p in g.curve] for k, g in generation.problem_results(session, job_id=job_id).items()}
     if not curves:
         raise NotFound(f"job {job_id} has found no plans yet")

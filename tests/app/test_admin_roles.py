@@ -70,6 +70,8 @@ CASES: dict[tuple[str, str], tuple[bool, dict[str, str] | None, Any, int]] = {
     ("POST", "/admin/studies/{slug}/models/{number}/approve"): (True, {}, None, 404),
     ("POST", "/admin/studies/{slug}/generate"): (True, {}, None, 422),
     ("POST", "/admin/studies/{slug}/publish"): (True, {}, None, 404),
+    ("POST", "/admin/studies/{slug}/pilot"): (True, {"participants": "5", "seed": "2"}, None, 303),
+    ("GET", "/admin/jobs/{job_id}/reports/{key}.html"): (False, None, None, 404),
 }
 # Reachable without a login (the login page itself).
 PUBLIC = {("GET", "/admin/login"), ("POST", "/admin/login")}
@@ -91,7 +93,7 @@ def admin_routes(app: Any) -> list[tuple[str, str]]:
 def _call(client: TestClient, method: str, path: str, case: tuple[bool, Any, Any, int], token: str | None,
           reviewed: str) -> Any:
     url = (path.replace("{slug}", "car").replace("{number}", "1").replace("{job_id}", "1")
-           .replace("{figure}", "test_scores"))
+           .replace("{figure}", "test_scores").replace("{key}", "n5-s2"))
     if method == "GET":
         return client.get(url)
     _, data, files, _ = case

@@ -193,3 +193,32 @@ def test_the_admin_runs_the_loop_from_the_dashboard(car_server: LocalServer, bro
     audit(page, f"the cancelled generation's page (job {cancelled})")
     assert page.get_by_role("button", name="Run it again").count() == 1
     assert not errors, errors
+
+
+def test_a_pilot_sweep_runs_as_a_job_from_the_loop_page(car_server: LocalServer, browser: Any) -> None:
+    """Two pilots (3 and 4 training participants) on throwaway copies of the study, one task each
+    on the job worker: the job page lists both runs with their reports and the power curve."""
+    page = browser.new_page()
+    page.goto(f"{car_server.url}/admin/login")
+    page.get_by_label("Email").fill(ADMIN)
+    page.get_by_label("Password").fill(PASSWORD)
+    page.get_by_role("button", name="Log in").click()
+    page.wait_for_url(f"{car_server.url}/admin")
+    page.goto(f"{car_server.url}/admin/studies/car/loop")
+    page.get_by_label("Test participants").fill("2")
+    page.get_by_label("Pilot: search seconds per test problem").fill("2")
+    page.get_by_label("Sweep: training participant counts").fill("3, 4")
+    job = start(page, "Start the pilot")
+    seen = watch_job(page, timeout=600)
+    assert seen[-1] == ("succeeded", 100), seen
+    page.locator("#pilot-runs").wait_for()
+    runs = page.locator("#pilot-runs tbody tr")
+    assert [runs.nth(i).get_attribute("data-run") for i in range(runs.count())] == ["n3-s0", "n4-s0"]
+    for i in range(2):
+        recovered, decided = runs.nth(i).locator(".recovered").inner_text().split(" of ")
+        assert int(decided) == 7 and 0 <= int(recovered) <= 7
+    figures_load(page)
+    audit(page, f"the pilot job's page (job {job})")
+    page.get_by_role("link", name="report n4-s0").click()
+    page.wait_for_url(f"**/admin/jobs/{job}/reports/n4-s0.html")
+    assert "questions" in page.content().lower()

@@ -8,12 +8,15 @@ import sys
 import threading
 import time
 
+import pytest
+
 from jobs_support import stop_process, wait_for, worker_env
 from sqlalchemy import update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.db import run_write
+from app.jobs.context import JobCancelled, TaskContext
 from app.jobs.recovery import recover
 from app.jobs.runner import execute_task, next_queued, run_foreground
 from app.models import JobTask
@@ -68,6 +71,20 @@ def test_cancel_stops_a_running_task_within_two_seconds_and_keeps_its_partial_re
     assert done.status == "cancelled"
     partial = done.result["tasks"]["a"]  # type: ignore[index]
     assert partial["cancelled"] is True and 0 < partial["done"] < 400
+
+
+def test_a_cancel_that_lands_inside_a_compiled_kernel_is_still_a_cancel() -> None:
+    """A cancel delivered while numba code runs surfaces as CPython's "returned a result with an
+    exception set" SystemError (seen cancelling a generation in the browser test): it must end the
+    task as cancelled, not failed. Any other SystemError is still an error."""
+    ctx = TaskContext(job_id=1, key="p", worker="test:1")
+    with pytest.raises(SystemError):
+        with ctx.interruptible():
+            raise SystemError("a genuine fault")
+    with pytest.raises(JobCancelled):
+        with ctx.interruptible():
+            ctx._cancelled.set()  # the watcher's cancel, without its asynchronous exception
+            raise SystemError("CPUDispatcher(<function _plans>) returned a result with an exception set")
 
 
 def test_a_task_whose_process_died_is_failed_by_recovery_and_the_job_can_be_rerun(factory, sqlite_settings) -> None:
