@@ -58,6 +58,9 @@ def pilot(
     seeds: Annotated[int, typer.Option(min=1, help="Repetitions per count in a sweep.")] = 1,
     parallel: Annotated[int, typer.Option(min=1, help="Sweep runs at once.")] = 1,
     search_seconds: Annotated[float, typer.Option(min=0.1, help="Search time per test problem.")] = 60.0,
+    algorithm: Annotated[str | None, typer.Option(
+        help="Retrain with this algorithm (ridge, adaboost, decision_tree, random_forest); default: the best "
+             "held-out R^2 of all four.")] = None,
     json_output: JsonOption = False,
 ) -> None:
     """Run the study's whole loop with simulated participants through a real server, and report
@@ -68,7 +71,8 @@ def pilot(
     from planner.errors import PlannerError
 
     config = PilotConfig(study=study, participants=participants, test_participants=test_participants, noise=noise,
-                         seed=seed, out=out, true_human=true_human, mix=_mix(mix or []), url=url, admin=admin)
+                         seed=seed, out=out, true_human=true_human, mix=_mix(mix or []), url=url, admin=admin,
+                         algorithm=algorithm)
     started = time.perf_counter()
 
     def stage(name: str) -> None:

@@ -53,6 +53,7 @@ class PilotConfig:
     admin: str | None = None
     concurrency: int = 8
     dwell: tuple[float, float] = (0.0, 0.02)
+    algorithm: str | None = None     # retrain with this one; None: the best held-out R^2 of all
 
 
 @dataclass
@@ -110,11 +111,12 @@ def _server(config: PilotConfig) -> Iterator[_Target]:
         yield _Target(server.url, PILOT_ADMIN, password)
 
 
-def console_loop(console: AdminConsole, slug: str, clock: _Clock, *, time_limit: float) -> dict[str, Any]:
+def console_loop(console: AdminConsole, slug: str, clock: _Clock, *, time_limit: float,
+                 algorithm: str | None = None) -> dict[str, Any]:
     """Retrain, approve the model, generate and publish as an admin does on the console's
     "Models and plans" page: each step a form, each job watched on its page until it is done."""
     with clock.stage("retrain"):
-        result = console.wait_job(console.retrain(slug))["result"] or {}
+        result = console.wait_job(console.retrain(slug, algorithm=algorithm))["result"] or {}
     chosen = next((s for s in result.get("scores", []) if s["algorithm"] == result.get("chosen")), {})
     console.approve_model(slug, int(result["model_version"]))
     with clock.stage("generate"):
@@ -148,7 +150,7 @@ def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = N
                       dwell=config.dwell, concurrency=config.concurrency)
         with clock.stage("human_model"):
             console.approve_human_model(slug)
-        model_meta = console_loop(console, slug, clock, time_limit=search_seconds)
+        model_meta = console_loop(console, slug, clock, time_limit=search_seconds, algorithm=config.algorithm)
         console.switch_phase(slug, "test")
         with clock.stage("test"):
             testers = population(models, config.test_participants, noise=config.noise, seed=config.seed + 1)

@@ -120,13 +120,15 @@ async def pilot(request: Request, slug: Slug, user: AdminFormDep, db: DatabaseDe
     test_participants = optional_whole_number(form.get("test_participants"), "test_participants")
     noise = optional_decimal(form.get("noise"), "noise", low=0, high=1)
     seconds = optional_decimal(form.get("search_seconds"), "search_seconds", low=0.1, high=3600)
+    algorithm = choice(form.get("algorithm", "best"), "algorithm", ("best", *loop_pages.ALGORITHMS))
     job = await db.run(loop_pages.start_pilot, settings=settings, slug=slug,
                        participants=20 if participants is None else participants,
                        test_participants=10 if test_participants is None else test_participants,
                        noise=0.1 if noise is None else noise,
                        seed=optional_whole_number(form.get("seed"), "seed") or 0,
                        search_seconds=20.0 if seconds is None else seconds, sweep=sweep,
-                       seeds=optional_whole_number(form.get("seeds"), "seeds") or 1, started_by=user.email)
+                       seeds=optional_whole_number(form.get("seeds"), "seeds") or 1,
+                       algorithm=None if algorithm == "best" else algorithm, started_by=user.email)
     return _see_other(f"/admin/jobs/{job.id}")
 
 

@@ -109,10 +109,11 @@ def start_retrain(session: Session, *, settings: Settings, slug: str, algorithm:
 
 def start_pilot(session: Session, *, settings: Settings, slug: str, participants: int, test_participants: int,
                 noise: float, seed: int, search_seconds: float, sweep: list[int] | None, seeds: int,
-                started_by: str) -> JobView:
+                algorithm: str | None, started_by: str) -> JobView:
     latest_version(session, slug)  # a missing study is a 404 before any job row
     params = pilot_jobs.parameters(study=slug, participants=participants, test_participants=test_participants,
-                                   noise=noise, seed=seed, search_seconds=search_seconds, sweep=sweep, seeds=seeds)
+                                   noise=noise, seed=seed, search_seconds=search_seconds, sweep=sweep, seeds=seeds,
+                                   algorithm=algorithm)
     return start_job(session, settings, kind=pilot_jobs.KIND, parameters=params, started_by=started_by)
 
 
@@ -206,6 +207,7 @@ class PilotRun:
     score_gap: float | None
     p_value: float | None
     seconds: float
+    stopped: str | None = None          # where the study's loop stopped, and why (no report then)
 
 
 @dataclass(frozen=True)
@@ -267,7 +269,8 @@ def job_page(session: Session, *, job_id: int) -> JobPage:
     pilot = tuple(_pilot_run(r) for r in pilot_jobs.report_rows(session, job_id=job_id)) \
         if job.kind == pilot_jobs.KIND else ()
     figures = tuple(name for name in JOB_FIGURES.get(job.kind, ())
-                    if (retrain is not None and retrain.samples) or problems or len(pilot) > 1)
+                    if (retrain is not None and retrain.samples) or problems
+                    or sum(r.stopped is None for r in pilot) > 1)
     return JobPage(job, slug, retrain, problems, pilot, figures,
                    publishable=job.kind == generation.KIND and job.status == "succeeded", published=published)
 
@@ -275,6 +278,9 @@ def job_page(session: Session, *, job_id: int) -> JobPage:
 def _pilot_run(row: dict[str, Any]) -> PilotRun:
     from app.pilot.sweep import summarise
 
+    if "report" not in row:
+        return PilotRun(row["key"], int(row["participants"]), int(row["seed"]), 0, 0, (), (), None, None, None, 0.0,
+                        stopped=f"{row['stage']}: {row['error']}")
     report = row["report"]
     return PilotRun(row["key"], int(row["participants"]), int(row["seed"]), int(report["questions_recovered"]),
                     int(report["questions_decided"]), tuple(report["edits"]["missed"]),
@@ -298,7 +304,7 @@ def job_figure(session: Session, *, job_id: int, name: str) -> str:
         from app.pilot.sweep import power_curve, summarise
 
         rows = [{"participants": r["participants"], **summarise(r["report"])}
-                for r in pilot_jobs.report_rows(session, job_id=job_id)]
+                for r in pilot_jobs.report_rows(session, job_id=job_id) if "report" in r]
         if len(rows) < 2:
             raise NotFound(f"job {job_id} has fewer than two pilot runs to draw a curve through")
         return power_curve(rows)

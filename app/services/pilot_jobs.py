@@ -2,11 +2,12 @@
 dashboard, on a throwaway server of its own (never the study's real database).
 
 Parameters: `study` (slug), `participants`, `test_participants`, `noise`, `seed`,
-`search_seconds`, and for a power curve `sweep` (participant counts) and `seeds` (repetitions
+`search_seconds`, `algorithm` (None: retrain picks the best of all four), and for a power curve `sweep` (participant counts) and `seeds` (repetitions
 each). One task per pilot run, keyed `n{N}-s{seed}`, so a sweep's runs spread over the job
 workers (on PostgreSQL, as many as the lab runs). Each task unpacks the study version's own
 package (`StudyVersion.package_zip`) into a temporary folder and runs `app.pilot.run.run_pilot`
-there; its result is the report's JSON and `report.html`, kept in the task row, so the report
+there, one participant at a time (so a run is the same for the same seed); its result is the
+report's JSON and `report.html`, kept in the task row, so the report
 is served from the database whichever machine ran it. The job's result is the sweep's table
 and its power-curve figure (for a single run, the one row).
 """
@@ -37,8 +38,12 @@ MAX_RUNS = 40
 
 def parameters(*, study: str, participants: int = 20, test_participants: int = 10, noise: float = 0.1,
                seed: int = 0, search_seconds: float = 20.0, sweep: list[int] | None = None,
-               seeds: int = 1) -> dict[str, Any]:
+               seeds: int = 1, algorithm: str | None = None) -> dict[str, Any]:
     """The job's parameters, checked here (a bad count fails the form, not a worker)."""
+    from planner.learning import ALGORITHMS
+
+    if algorithm is not None and algorithm not in ALGORITHMS:
+        raise PlannerError(f"unknown algorithm '{algorithm}'; choose from {', '.join(ALGORITHMS)}")
     counts = sorted(set(sweep)) if sweep else [participants]
     if not all(1 <= n <= 1000 for n in counts) or not 1 <= test_participants <= 1000:
         raise PlannerError("participant counts must be whole numbers from 1 to 1000")
@@ -48,7 +53,7 @@ def parameters(*, study: str, participants: int = 20, test_participants: int = 1
         raise PlannerError(f"a sweep runs at most {MAX_RUNS} pilots (counts x seeds)")
     return {"study": study, "participants": participants, "test_participants": test_participants,
             "noise": noise, "seed": seed, "search_seconds": search_seconds,
-            "sweep": counts if sweep else None, "seeds": seeds}
+            "sweep": counts if sweep else None, "seeds": seeds, "algorithm": algorithm}
 
 
 def run_keys(params: Mapping[str, Any]) -> list[str]:
@@ -82,6 +87,7 @@ def _unpack(blob: bytes, into: Path) -> Path:
 
 
 def _run(ctx: TaskContext, params: dict[str, Any], key: str) -> dict[str, Any]:
+    from app.pilot.browser import PilotHTTPError
     from app.pilot.run import PilotConfig, run_pilot
 
     participants, seed = (int(part[1:]) for part in key.split("-"))
@@ -99,12 +105,18 @@ def _run(ctx: TaskContext, params: dict[str, Any], key: str) -> dict[str, Any]:
         out = Path(tmp) / "out"
         config = PilotConfig(study=folder, participants=participants,
                              test_participants=int(params["test_participants"]), noise=float(params["noise"]),
-                             seed=seed, out=out)
+                             seed=seed, out=out, algorithm=params.get("algorithm"), concurrency=1)
         try:
             with ctx.interruptible():
                 report = run_pilot(config, on_stage=on_stage, search_seconds=float(params["search_seconds"]))
         except JobCancelled:
             return {"cancelled": True, "stages": done}
+        except PilotHTTPError as exc:
+            # The study's own loop broke at this N (e.g. the M_H recovered from a few answers makes a
+            # training problem unsolvable, so retraining refuses): an outcome of the pilot, not a fault.
+            ctx.log(f"{key}: the loop stopped at {done[-1] if done else 'setup'}: {exc}")
+            return {"participants": participants, "seed": seed, "stage": done[-1] if done else "setup",
+                    "error": str(exc)}
         html = (out / "report.html").read_text(encoding="utf-8")
     ctx.log(f"{key}: {report['questions_recovered']}/{report['questions_decided']} questions recovered, "
             f"held-out R^2 {report['heldout_r2']}")
@@ -116,8 +128,9 @@ def _conclude(_factory: Any, params: dict[str, Any], results: Mapping[str, dict[
     from app.pilot.sweep import summarise
 
     rows = [{"key": key, "participants": r["participants"], "seed": r["seed"], **summarise(r["report"]),
-             "seconds": r["report"]["seconds"]["total"]}
-            for key, r in results.items() if "report" in r]
+             "seconds": r["report"]["seconds"]["total"]} if "report" in r else
+            {"key": key, "participants": r["participants"], "seed": r["seed"], "stage": r["stage"], "error": r["error"]}
+            for key, r in results.items() if "report" in r or "error" in r]
     return {"outcome": outcome, "study": params["study"], "runs": sorted(rows, key=lambda r: (r["participants"],
                                                                                                r["seed"]))}
 
@@ -134,7 +147,8 @@ def report_html(session: Session, *, job_id: int, key: str) -> str:
 
 
 def report_rows(session: Session, *, job_id: int) -> list[dict[str, Any]]:
-    """Each finished run's report JSON (without its HTML), in task order."""
+    """Each finished run's report JSON (without its HTML), or its `stage` and `error` where the
+    study's loop stopped, in task order."""
     rows = session.scalars(select(JobTask.result).where(JobTask.job_id == job_id).order_by(JobTask.position))
     return [{k: v for k, v in r.items() if k != "html"} | {"key": f"n{r['participants']}-s{r['seed']}"}
-            for r in rows if r and "report" in r]
+            for r in rows if r and ("report" in r or "error" in r)]

@@ -116,7 +116,7 @@ def test_the_admin_runs_the_loop_from_the_dashboard(car_server: LocalServer, bro
     assert "Approve a model version first" in page.locator("#generate").inner_text()
 
     # Retrain: the job page follows the job to its end and then shows the model version.
-    page.get_by_label("Algorithm").select_option("decision_tree")
+    page.get_by_label("Algorithm", exact=True).select_option("decision_tree")
     retrain = start(page, "Start retraining")
     seen = watch_job(page, timeout=300)
     assert seen[-1] == ("succeeded", 100), seen
@@ -208,6 +208,7 @@ def test_a_pilot_sweep_runs_as_a_job_from_the_loop_page(car_server: LocalServer,
     page.get_by_label("Test participants").fill("2")
     page.get_by_label("Pilot: search seconds per test problem").fill("2")
     page.get_by_label("Sweep: training participant counts").fill("3, 4")
+    page.get_by_label("Pilot: retraining algorithm").select_option("decision_tree")
     job = start(page, "Start the pilot")
     seen = watch_job(page, timeout=600)
     assert seen[-1] == ("succeeded", 100), seen
