@@ -261,8 +261,11 @@ def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human:
         if not expected.plans:
             if expected.status == "timeout":
                 raise FeaturesTimeout(f"problem '{name}': out of time enumerating the expected plans")
-            raise NoExpectedPlanError(f"problem '{name}': M_H '{human_domain.name}' has no plan, so no "
-                                      "expected plan to compute features against")
+            found = "proved unsolvable" if expected.status == "unsolvable" else \
+                f"search stopped: {expected.status}, {expected.stopped_by or 'no budget'}"
+            raise NoExpectedPlanError(f"problem '{name}': M_H '{human_domain.name}' has no plan ({found} after "
+                                      f"{expected.nodes} nodes), so no expected plan to compute features "
+                                      "against")
         mask = robot_task.fluent_mask | human_task.fluent_mask
         for plan in by_problem[name]:
             robot = trace(robot_task, plan.steps, mapping.canonical_robot, fluent_mask=mask,

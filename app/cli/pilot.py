@@ -1,14 +1,14 @@
 """`explicable pilot`: the whole study with simulated participants, before recruiting anyone.
 
 The pilot and its participants live in `app.pilot`; this module reads the options, shows a
-progress line per stage and turns the pilot's failures into one-line errors.
+progress bar per stage (the crowds by participants done, the loop's jobs by their own progress) and turns the pilot's failures into one-line errors.
 """
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -65,6 +65,9 @@ def pilot(
 ) -> None:
     """Run the study's whole loop with simulated participants through a real server, and report
     whether it recovers M_H* and produces plans people prefer."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     from app.pilot.browser import PilotHTTPError
     from app.pilot.run import PilotConfig, run_pilot
     from app.pilot.sweep import run_sweep
@@ -74,23 +77,39 @@ def pilot(
                          seed=seed, out=out, true_human=true_human, mix=_mix(mix or []), url=url, admin=admin,
                          algorithm=algorithm)
     started = time.perf_counter()
+    bars = Progress(TextColumn("{task.description:<12}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                    TimeElapsedColumn(), console=Console(stderr=True), disable=json_output or sweep is not None)
+    current: list[Any] = []
 
     def stage(name: str) -> None:
+        """A new stage: the previous one's bar is full, a new bar starts."""
+        if current:
+            bars.update(current[-1], completed=1.0)
+        current.append(bars.add_task(name.replace("_", " "), total=1.0))
+
+    def progress(_stage: str, fraction: float) -> None:
+        if current:
+            bars.update(current[-1], completed=fraction)
+
+    def sweep_run(n: int, seed: int) -> None:
         if not json_output:
-            typer.echo(f"[{time.perf_counter() - started:7.1f} s] {name}", err=True)
+            typer.echo(f"[{time.perf_counter() - started:7.1f} s] sweep run N={n} seed={seed} done", err=True)
 
     if sweep is not None and url is not None:
         fail("--sweep runs independent pilots, each on a fresh local server of its own; leave out --url")
     try:
         if sweep is not None:
             data = run_sweep(config, _counts(sweep), seeds=seeds, parallel=parallel, search_seconds=search_seconds,
-                             on_run=lambda n, s, r: stage(f"sweep run N={n} seed={s} done"))
+                             on_run=lambda n, s, r: sweep_run(n, s))
             if json_output:
                 print_json(data)
             else:
                 typer.echo(f"power curve of {len(data['runs'])} pilots: {out / 'sweep.svg'} ({out / 'sweep.json'})")
             return
-        report = run_pilot(config, on_stage=stage, search_seconds=search_seconds)
+        with bars:
+            report = run_pilot(config, on_stage=stage, on_progress=progress, search_seconds=search_seconds)
+            if current:
+                bars.update(current[-1], completed=1.0)
     except (PilotHTTPError, PlannerError, RuntimeError, ValueError, OSError) as exc:
         fail(one_line(str(exc)))
     if json_output:

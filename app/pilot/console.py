@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 import time
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 from app.pilot.browser import FormBrowser, Page, PilotHTTPError
@@ -90,12 +91,15 @@ class AdminConsole:
         """The job as its page shows it (the page's `job-json` data: status, progress, result)."""
         return self.browser.get(f"/admin/jobs/{job_id}").json("job-json")
 
-    def wait_job(self, job_id: int, *, timeout: float = 3600.0, poll: float = 0.5) -> dict[str, Any]:
+    def wait_job(self, job_id: int, *, timeout: float = 3600.0, poll: float = 0.5,
+                 on_progress: Callable[[float], None] | None = None) -> dict[str, Any]:
         """Poll the job's page until the job has finished; its data. A job that did not succeed
-        is an error naming its status and reason."""
+        is an error naming its status and reason. `on_progress` hears the job's progress."""
         deadline = time.monotonic() + timeout
         while True:
             data = self.job(job_id)
+            if on_progress is not None:
+                on_progress(float(data["progress"]))
             if data["status"] in ("succeeded", "failed", "cancelled"):
                 break
             if time.monotonic() > deadline:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 from app.pilot.browser import FormBrowser
@@ -14,14 +15,22 @@ __all__ = ["run_crowd"]
 
 
 def run_crowd(url: str, *, slug: str, people: Sequence[SimulatedParticipant], problems: Sequence[Problem],
-              pid_prefix: str, dwell: tuple[float, float] = (0.0, 0.0), concurrency: int = 8) -> list[Outcome]:
+              pid_prefix: str, dwell: tuple[float, float] = (0.0, 0.0), concurrency: int = 8,
+              on_progress: Callable[[float], None] | None = None) -> list[Outcome]:
     """Every participant walks the study at `url` on its own connection, `concurrency` at a time;
-    the outcomes in participant order. The first participant error stops the crowd with it."""
+    the outcomes in participant order. The first participant error stops the crowd with it.
+    `on_progress` hears the share of participants done after each one finishes."""
+    finished = [0]
+    lock = threading.Lock()
 
     def one(who: SimulatedParticipant) -> Outcome:
         with FormBrowser.connect(url) as browser:
             outcome = take_part(browser, slug=slug, who=who, problems=problems,
                                 pid=f"{pid_prefix}-{who.number:03d}", dwell=dwell)
+        if on_progress is not None:
+            with lock:
+                finished[0] += 1
+                on_progress(finished[0] / max(1, len(people)))
         return outcome
 
     with ThreadPoolExecutor(max_workers=max(1, concurrency)) as pool:

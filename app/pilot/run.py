@@ -58,11 +58,20 @@ class PilotConfig:
 
 @dataclass
 class _Clock:
+    """Times each stage and tells the caller when one starts and how far it has got."""
+
     seconds: dict[str, float] = field(default_factory=dict)
     on_stage: Callable[[str], None] | None = None
+    on_progress: Callable[[str, float], None] | None = None
+    current: str = ""
+
+    def progress(self, fraction: float) -> None:
+        if self.on_progress is not None:
+            self.on_progress(self.current, fraction)
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
+        self.current = name
         if self.on_stage is not None:
             self.on_stage(name)
         started = time.perf_counter()
@@ -116,11 +125,12 @@ def console_loop(console: AdminConsole, slug: str, clock: _Clock, *, time_limit:
     """Retrain, approve the model, generate and publish as an admin does on the console's
     "Models and plans" page: each step a form, each job watched on its page until it is done."""
     with clock.stage("retrain"):
-        result = console.wait_job(console.retrain(slug, algorithm=algorithm))["result"] or {}
+        result = console.wait_job(console.retrain(slug, algorithm=algorithm), on_progress=clock.progress)["result"] or {}
     chosen = next((s for s in result.get("scores", []) if s["algorithm"] == result.get("chosen")), {})
     console.approve_model(slug, int(result["model_version"]))
     with clock.stage("generate"):
-        generation = console.wait_job(console.generate(slug, time_limit=time_limit), timeout=3600 + 30 * time_limit)
+        generation = console.wait_job(console.generate(slug, time_limit=time_limit), timeout=3600 + 30 * time_limit,
+                                      on_progress=clock.progress)
     with clock.stage("publish"):
         console.publish(slug, int(generation["id"]), switch_phase=False)
     return {"heldout_r2": chosen.get("heldout_r2"), "algorithm": result.get("chosen"),
@@ -128,11 +138,14 @@ def console_loop(console: AdminConsole, slug: str, clock: _Clock, *, time_limit:
 
 
 def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = None,
+              on_progress: Callable[[str, float], None] | None = None,
               search_seconds: float = 60.0) -> dict[str, Any]:
-    """Run the pilot and write its report into `config.out`; the report's JSON."""
+    """Run the pilot and write its report into `config.out`; the report's JSON. `on_stage` hears
+    each stage's name as it starts, `on_progress` (stage, fraction) how far the crowds and the
+    loop's jobs have got."""
     study = load_study(config.study)
     slug = study.slug
-    clock = _Clock(on_stage=on_stage)
+    clock = _Clock(on_stage=on_stage, on_progress=on_progress)
     models = true_models(study, config)
     problems = [p.problem for p in study.problems]
     with ExitStack() as stack:
@@ -147,7 +160,7 @@ def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = N
         with clock.stage("train"):
             people = population(models, config.participants, noise=config.noise, seed=config.seed)
             run_crowd(url, slug=slug, people=people, problems=problems, pid_prefix=f"pilot-train-{config.seed}",
-                      dwell=config.dwell, concurrency=config.concurrency)
+                      dwell=config.dwell, concurrency=config.concurrency, on_progress=clock.progress)
         with clock.stage("human_model"):
             console.approve_human_model(slug)
         model_meta = console_loop(console, slug, clock, time_limit=search_seconds, algorithm=config.algorithm)
@@ -155,7 +168,7 @@ def run_pilot(config: PilotConfig, *, on_stage: Callable[[str], None] | None = N
         with clock.stage("test"):
             testers = population(models, config.test_participants, noise=config.noise, seed=config.seed + 1)
             run_crowd(url, slug=slug, people=testers, problems=problems, pid_prefix=f"pilot-test-{config.seed}",
-                      dwell=config.dwell, concurrency=config.concurrency)
+                      dwell=config.dwell, concurrency=config.concurrency, on_progress=clock.progress)
         with clock.stage("report"):
             report = _report(study, models[0][0], console.export(slug), model_meta, config, clock)
     json_path, _ = write_report(report, config.out)

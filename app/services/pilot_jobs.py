@@ -98,7 +98,11 @@ def _run(ctx: TaskContext, params: dict[str, Any], key: str) -> dict[str, Any]:
     def on_stage(name: str) -> None:
         ctx.check()
         done.append(name)
-        ctx.progress(min(0.98, (len(done) - 1) / len(STAGES)), f"{key}: {name.replace('_', ' ')}")
+        on_progress(name, 0.0)
+
+    def on_progress(name: str, fraction: float) -> None:
+        at = STAGES.index(name) if name in STAGES else len(done) - 1
+        ctx.progress(min(0.99, (at + fraction) / len(STAGES)), f"{key}: {name.replace('_', ' ')}")
 
     with tempfile.TemporaryDirectory(prefix="explicable-pilot-") as tmp:
         folder = _unpack(blob, Path(tmp) / "package")
@@ -108,7 +112,8 @@ def _run(ctx: TaskContext, params: dict[str, Any], key: str) -> dict[str, Any]:
                              seed=seed, out=out, algorithm=params.get("algorithm"), concurrency=1)
         try:
             with ctx.interruptible():
-                report = run_pilot(config, on_stage=on_stage, search_seconds=float(params["search_seconds"]))
+                report = run_pilot(config, on_stage=on_stage, on_progress=on_progress,
+                                   search_seconds=float(params["search_seconds"]))
         except JobCancelled:
             return {"cancelled": True, "stages": done}
         except PilotHTTPError as exc:

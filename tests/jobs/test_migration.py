@@ -1,5 +1,5 @@
-"""Migration 0006 (jobs, job_tasks, model_versions, publications) goes down and up again cleanly
-on SQLite and PostgreSQL."""
+"""Migrations 0006 (jobs, job_tasks, model_versions, publications) and 0007 (the study
+version's package archive) go down and up again cleanly on SQLite and PostgreSQL."""
 
 from __future__ import annotations
 
@@ -21,11 +21,21 @@ def _tables(settings: Settings) -> set[str]:
         engine.dispose()
 
 
+def _columns(settings: Settings, table: str) -> set[str]:
+    engine = make_engine(settings)
+    try:
+        return {c["name"] for c in inspect(engine).get_columns(table)}
+    finally:
+        engine.dispose()
+
+
 @pytest.mark.parametrize("backend", ["sqlite_settings", "pg_settings"])
-def test_0006_downgrades_and_upgrades(backend: str, request: pytest.FixtureRequest) -> None:
+def test_0006_and_0007_downgrade_and_upgrade(backend: str, request: pytest.FixtureRequest) -> None:
     settings: Settings = request.getfixturevalue(backend)
-    assert TABLES <= _tables(settings)
+    assert TABLES <= _tables(settings) and "package_zip" in _columns(settings, "study_versions")
+    assert downgrade(settings, "-1").current == "0006"
+    assert "package_zip" not in _columns(settings, "study_versions")
     assert downgrade(settings, "-1").current != "0006"
     assert not TABLES & _tables(settings)
-    assert upgrade(settings).current == "0006"
-    assert TABLES <= _tables(settings)
+    assert upgrade(settings).current == "0007"
+    assert TABLES <= _tables(settings) and "package_zip" in _columns(settings, "study_versions")
