@@ -20,6 +20,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from planner.distances import DEFAULT_VOCABULARY, LinkMode, NoExpectedPlanError, Vocabulary, best_expected, trace
 from planner.errors import PlannerError
@@ -235,12 +236,15 @@ def plan_scores(labels: Sequence[LabelRow], plans: Sequence[CandidatePlan],
 def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human: Domain | None = None,
                   limit: int = 1000, time_limit: float | None = None,
                   links: LinkMode = LinkMode.NGUYEN,
-                  vocabulary: Vocabulary = DEFAULT_VOCABULARY) -> dict[str, PlanFeatures]:
+                  vocabulary: Vocabulary = DEFAULT_VOCABULARY,
+                  unsolvable: Literal["error", "skip"] = "error") -> dict[str, PlanFeatures]:
     """Features of the study's candidate plans (all, or `plan_ids`) against E(P_H) of the M_H
     `human` (default the study's own). E(P_H) is enumerated once per problem.
 
-    Raises `NoExpectedPlanError` when M_H cannot solve a problem, `FeaturesTimeout` when
-    `time_limit` (seconds, per problem) runs out before any expected plan is found.
+    Raises `NoExpectedPlanError` when M_H cannot solve a problem (with `unsolvable="skip"`, a
+    problem M_H is proved unable to solve is left out instead: people holding that M_H expect no
+    plan at all, so no distance is defined), `FeaturesTimeout` when `time_limit` (seconds, per
+    problem) runs out before any expected plan is found.
     """
     from planner.search import all_optimal_plans
 
@@ -261,6 +265,8 @@ def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human:
         if not expected.plans:
             if expected.status == "timeout":
                 raise FeaturesTimeout(f"problem '{name}': out of time enumerating the expected plans")
+            if expected.status == "unsolvable" and unsolvable == "skip":
+                continue
             found = "proved unsolvable" if expected.status == "unsolvable" else \
                 f"search stopped: {expected.status}, {expected.stopped_by or 'no budget'}"
             raise NoExpectedPlanError(f"problem '{name}': M_H '{human_domain.name}' has no plan ({found} after "
@@ -281,22 +287,25 @@ def plan_features(study: Study, plan_ids: Iterable[str] | None = None, *, human:
 
 def build_features(study: Study, labels: Sequence[LabelRow], *, human: Domain | None = None,
                    human_text: str | None = None, limit: int = 1000, time_limit: float | None = None,
-                   source: str = "LABELS.csv") -> list[FeatureRow]:
+                   source: str = "LABELS.csv", unsolvable: Literal["error", "skip"] = "error") -> list[FeatureRow]:
     """One FeatureRow per (plan, participant) of `labels`, sorted by problem, plan, participant.
 
     `human`/`human_text` are the current M_H and its PDDL text (default: the study's base M_H);
     give both or neither, since the text is what the rows' `human_model_hash` names.
+    `unsolvable="skip"` leaves out the labels of problems M_H cannot solve (see `plan_features`).
     """
     if (human is None) != (human_text is None):
         raise ValueError("give both the M_H domain and its text, or neither")
     text = study.human_text if human_text is None else human_text
     scores = plan_scores(labels, study.plans, source)
     per_plan = plan_features(study, {plan_id for plan_id, _ in scores}, human=human, limit=limit,
-                             time_limit=time_limit)
+                             time_limit=time_limit, unsolvable=unsolvable)
     digest = human_model_hash(text)
     rows = []
     for (plan_id, participant), (score, n) in scores.items():
-        f = per_plan[plan_id]
+        f = per_plan.get(plan_id)
+        if f is None:  # its problem was skipped: M_H has no plan for it
+            continue
         rows.append(FeatureRow(f.problem, plan_id, participant, f.action, f.causal_link, f.state_sequence,
                                score, n, f.expected_index, f.expected_plans, f.expected_complete,
                                f.expected_plan, digest))

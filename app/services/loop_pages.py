@@ -190,6 +190,7 @@ class RetrainView:
     phase: str
     scores: tuple[ScoreRow, ...]
     per_problem: tuple[tuple[str, int], ...]
+    skipped_problems: tuple[str, ...] = ()   # labelled, but M_H has no plan for them
 
 
 @dataclass(frozen=True)
@@ -252,7 +253,8 @@ def _retrain_view(session: Session, job: JobView) -> RetrainView | None:
                        r.get("folds"), r.get("human_version"), str(r.get("phase", "train")),
                        tuple(ScoreRow(s["algorithm"], float(s["fit_r2"]), float(s["heldout_r2"]),
                                       s["algorithm"] == r.get("chosen")) for s in r["scores"]),
-                       tuple(sorted((str(k), int(v)) for k, v in r.get("per_problem", {}).items())))
+                       tuple(sorted((str(k), int(v)) for k, v in r.get("per_problem", {}).items())),
+                       tuple(r.get("skipped_problems", ())))
 
 
 def job_page(session: Session, *, job_id: int) -> JobPage:

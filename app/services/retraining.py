@@ -61,7 +61,14 @@ def _run(ctx: TaskContext, params: dict[str, Any], _key: str) -> dict[str, Any]:
     ctx.progress(0.1, f"features of {len(labels)} labels against {human.label}")
     domain = parse_domain(human.text, human.label)
     with ctx.interruptible():
-        rows = build_features(stored.package, labels, human=domain, human_text=human.text)
+        rows = build_features(stored.package, labels, human=domain, human_text=human.text, unsolvable="skip")
+    skipped = sorted({r.problem for r in labels} - {r.problem for r in rows})
+    for name in skipped:
+        ctx.log(f"warning: {name} left out: {human.label} has no plan for it (proved unsolvable), so its labels "
+                "have no expected plan to be measured against; check the answers that made it so")
+    if not rows:
+        raise PlannerError(f"{human.label} has no plan for any labelled problem ({', '.join(skipped)}): "
+                           "nothing to train on")
     X = [(r.action, r.causal_link, r.state_sequence) for r in rows]
     y = [r.score for r in rows]
     groups = [r.problem for r in rows]
@@ -83,7 +90,7 @@ def _run(ctx: TaskContext, params: dict[str, Any], _key: str) -> dict[str, Any]:
         "per_problem": dict(sorted(Counter(groups).items())),
         "points": [{"problem": r.problem, "plan_id": r.plan_id, "observed": r.score, "predicted": p}
                    for r, p in zip(rows, predicted)],
-        "human_version": human.number, "phase": params["phase"],
+        "human_version": human.number, "phase": params["phase"], "skipped_problems": skipped,
     }
     ctx.progress(0.95, "storing the model version")
     with ctx.session_factory() as session:

@@ -159,6 +159,20 @@ def test_unsolvable_m_h_is_a_clear_error():
         plan_features(make_study(stuck))
 
 
+def test_labels_of_a_problem_m_h_cannot_solve_can_be_left_out():
+    """Retraining skips a problem the approved M_H is proved unable to solve (e.g. an answer that
+    forbids what the problem needs): its labels have no expected plan to be measured against."""
+    no_wait = HUMAN.replace("(:action wait :parameters (?c - cell) :precondition (and (at ?c))",
+                            "(:action wait :parameters (?c - cell) :precondition (and (at ?c) (not (at ?c)))")
+    assert no_wait != HUMAN
+    labels = parse_labels(labels_text(GOOD))
+    human = parse_domain(no_wait, "no-wait.pddl")
+    with pytest.raises(NoExpectedPlanError, match="lane-2.*no plan \\(proved unsolvable"):
+        build_features(STUDY, labels, human=human, human_text=no_wait)
+    rows = build_features(STUDY, labels, human=human, human_text=no_wait, unsolvable="skip")
+    assert {r.problem for r in rows} == {"lane-1"} and len(rows) == 3
+
+
 def test_features_csv_round_trip_is_exact(tmp_path):
     rows = build_features(STUDY, parse_labels(labels_text(GOOD)))
     path = tmp_path / "FEATURES.csv"
