@@ -83,6 +83,14 @@ def figures_load(page: Any) -> None:
             images.nth(i).get_attribute("src")
 
 
+def log_in(page: Any, server: LocalServer) -> None:
+    page.goto(f"{server.url}/admin/login")
+    page.get_by_label("Email").fill(ADMIN)
+    page.get_by_label("Password").fill(PASSWORD)
+    page.get_by_role("button", name="Log in").click()
+    page.wait_for_url(f"{server.url}/admin")
+
+
 def screenshot(page: Any, name: str) -> None:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / name), full_page=True)
@@ -99,11 +107,7 @@ def test_the_admin_runs_the_loop_from_the_dashboard(car_server: LocalServer, bro
     page = browser.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
-    page.goto(f"{car_server.url}/admin/login")
-    page.get_by_label("Email").fill(ADMIN)
-    page.get_by_label("Password").fill(PASSWORD)
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{car_server.url}/admin")
+    log_in(page, car_server)
     page.goto(f"{car_server.url}/admin/studies/car/human-model")
     page.get_by_role("button", name="Approve as version 1").click()
     page.wait_for_url("**/human-models/1")
@@ -199,11 +203,7 @@ def test_a_pilot_sweep_runs_as_a_job_from_the_loop_page(car_server: LocalServer,
     """Two pilots (3 and 4 training participants) on throwaway copies of the study, one task each
     on the job worker: the job page lists both runs with their reports and the power curve."""
     page = browser.new_page()
-    page.goto(f"{car_server.url}/admin/login")
-    page.get_by_label("Email").fill(ADMIN)
-    page.get_by_label("Password").fill(PASSWORD)
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{car_server.url}/admin")
+    log_in(page, car_server)
     page.goto(f"{car_server.url}/admin/studies/car/loop")
     page.get_by_label("Test participants").fill("2")
     page.get_by_label("Pilot: search seconds per test problem").fill("2")
