@@ -117,3 +117,36 @@ def explicable_cost(robot_task: Task, mapping: ActionMapping,
     for plan in expected_plans:
         cheapest(plan, 0, robot_task.init, 0)
     return best
+
+
+@dataclass(frozen=True)
+class StrandingAnswer:
+    """An answer whose edits alone leave a problem without any plan in the base M_H: people who
+    answer so expect nothing there, so the problem's labels cannot be measured against them
+    (retraining leaves such problems out, generation cannot score plans for them)."""
+
+    question: str
+    option: str
+    problem: str
+
+    def as_json(self) -> dict[str, str]:
+        return {"question": self.question, "option": self.option, "problem": self.problem}
+
+
+def stranding_answers(study: Study, *, time_limit: float = 5.0) -> list[StrandingAnswer]:
+    """Every (answer, problem) where the answer's edits, applied alone to the base M_H, make the
+    problem provably unsolvable (A* with h^max; a search that runs out of time proves nothing and
+    is not reported)."""
+    from planner.edits import apply_edits
+
+    found = []
+    for question in study.questionnaire:
+        for option in question.options:
+            if not option.edits:
+                continue
+            human = apply_edits(study.human, option.edits)
+            for problem in study.problems:
+                _, human_task = ground_pair(study.robot, human, problem.problem)
+                if optimal_plan(human_task, time_limit=time_limit, heuristic="hmax").status == "unsolvable":
+                    found.append(StrandingAnswer(question.id, option.value, problem.name))
+    return found

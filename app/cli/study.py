@@ -48,7 +48,7 @@ def check(
     Exit status: 0 ok, 1 a problem is unsolvable, 2 bad input, 3 a search ran out of time.
     """
     from planner.study import load_study, reference_human
-    from planner.study_check import check_study
+    from planner.study_check import check_study, stranding_answers
 
     with planner_errors():
         loaded = load_study(study)
@@ -57,6 +57,11 @@ def check(
         else:
             human, kept = reference_human(loaded)
         rows = check_study(loaded, human, plan_limit=limit, time_limit=time_limit)
+        stranded = stranding_answers(loaded)
+    for answer in stranded:  # on stderr, so --json's list of rows stays as it is
+        typer.echo(f"warning: answer {answer.question}={answer.option} alone leaves {answer.problem} without any "
+                   "plan in the human model: retraining leaves that problem's labels out if the answer is kept",
+                   err=True)
     if json_output:
         print_json([row.as_json() for row in rows])
     else:

@@ -61,6 +61,8 @@ def test_check_prints_a_table(runner: CliRunner) -> None:
     summary = re.fullmatch(r"test problems: optimal robot plan not expected on (\d+) of 13; "
                            r"explicable plan dearer on 7, as cheap on 6", lines[-1])
     assert summary is not None and 7 <= int(summary.group(1)) <= 13
+    # The car's q7 "always" (never drive beside a parked emergency vehicle) strands move-over-2.
+    assert "answer q7=always alone leaves move-over-2 without any plan" in result.stderr
 
 
 def test_base_human_option_uses_the_model_as_shipped(runner: CliRunner) -> None:
