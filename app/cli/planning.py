@@ -65,9 +65,10 @@ class _OutOfCommandTime(BaseException):
 @contextmanager
 def _backstop(seconds: float) -> Iterator[None]:
     """Interrupt the block `_BACKSTOP_GRACE` s after `seconds`: grounding does not watch the
-    clock (the search does, heuristic evaluations included), and a time limit bounds the whole
-    command. Only where SIGALRM can be used (the main thread of a POSIX process); only around
-    pure-Python work that can be abandoned half-way (never around an import)."""
+    clock (the search does, heuristic evaluations included), nor does numba compiling a kernel
+    on a cold cache, and a time limit bounds the whole command. Only where SIGALRM can be used
+    (the main thread of a POSIX process); only around work whose result the command drops when
+    interrupted (it then reports the timeout and exits)."""
     if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -82,6 +83,13 @@ def _backstop(seconds: float) -> Iterator[None]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+
+
+def _backstop_fired(e: BaseException) -> bool:
+    """Whether `e` is the backstop's interruption. Inside a numba kernel's object-mode block
+    (the kernels read the clock there) the exception comes out as a SystemError caused by it."""
+    return isinstance(e, _OutOfCommandTime) or (isinstance(e, SystemError)
+                                                and isinstance(e.__cause__, _OutOfCommandTime))
 
 
 def load_task(domain: Path, problem: Path) -> Task:
@@ -190,25 +198,30 @@ def plan_command(
 
         plans = complete = expanded = plan = cost = None
         try:
+            # The whole built-in phase runs under the backstop: grounding does not watch the
+            # clock, and neither does numba compiling a kernel on its first call (when the
+            # cache is cold: `make install` fills it, see planner/warmup.py).
             with _backstop(max(0.0, time_limit - (time.perf_counter() - started))):
                 task = load_task(domain, problem)
-        except _OutOfCommandTime:
+                left = max(0.0, time_limit - (time.perf_counter() - started))
+                if all_optimal:
+                    found = all_optimal_plans(task, limit=limit, time_limit=left, max_nodes=max_nodes,
+                                              max_memory_mb=max_memory, heuristic=heuristic.value)
+                    status, cost, stopped_by = found.status, found.cost, found.stopped_by
+                    plans, complete = found.plans, found.complete
+                    plan = plans[0] if plans else None
+                else:
+                    result = optimal_plan(task, time_limit=left, max_expansions=max_nodes,
+                                          max_memory_mb=max_memory, heuristic=heuristic.value)
+                    status, plan, cost, expanded, stopped_by = (result.status, result.plan, result.cost,
+                                                                result.expanded, result.stopped_by)
+        except (_OutOfCommandTime, SystemError) as e:
+            if not _backstop_fired(e):
+                raise
             status, stopped_by = "timeout", "time_limit"
+            plan = cost = expanded = None
             if all_optimal:
                 plans, complete = (), False
-        else:
-            left = max(0.0, time_limit - (time.perf_counter() - started))
-            if all_optimal:
-                found = all_optimal_plans(task, limit=limit, time_limit=left, max_nodes=max_nodes,
-                                          max_memory_mb=max_memory, heuristic=heuristic.value)
-                status, cost, stopped_by = found.status, found.cost, found.stopped_by
-                plans, complete = found.plans, found.complete
-                plan = plans[0] if plans else None
-            else:
-                result = optimal_plan(task, time_limit=left, max_expansions=max_nodes,
-                                      max_memory_mb=max_memory, heuristic=heuristic.value)
-                status, plan, cost, expanded, stopped_by = (result.status, result.plan, result.cost,
-                                                            result.expanded, result.stopped_by)
         out = {"status": status, "cost": cost, "plan": list(plan) if plan is not None else None,
                "planner": planner.value, "seconds": round(time.perf_counter() - started, 6)}
         if expanded is not None:
