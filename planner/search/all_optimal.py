@@ -55,8 +55,11 @@ def all_optimal_plans(task: Task, *, limit: int = 1000, time_limit: float | None
     make = HEURISTICS.get(heuristic)
     if make is None:
         raise PlannerError(f"unknown heuristic '{heuristic}'; choose from {', '.join(HEURISTICS)}")
-    h = _memoized(make(task, deadline=budget.deadline))
-    gen = SuccessorGenerator(task)
+    try:  # the set-ups read the clock too: on large tasks they take about a second
+        h = _memoized(make(task, deadline=budget.deadline))
+        gen = SuccessorGenerator(task, budget.deadline)
+    except OutOfTime:
+        return OptimalPlanSet(None, (), False, "timeout", budget.elapsed(), "time_limit", budget.nodes)
     first = astar(task, h, budget, gen)
     if first.status != "solved":
         complete = first.status == "unsolvable"

@@ -37,7 +37,10 @@ _UNKNOWN = -1
 def astar(task: Task, heuristic: Heuristic, budget: SearchBudget,
           successors: SuccessorGenerator | None = None) -> SearchResult:
     """Run A*; see the module docstring. `budget` bounds time, expansions, nodes and memory."""
-    gen = successors or SuccessorGenerator(task)
+    try:
+        gen = successors or SuccessorGenerator(task, budget.deadline)
+    except OutOfTime:
+        return _stopped("time_limit", budget, 0)
     if getattr(heuristic, "constant_zero", False):
         return _uniform_cost(task, budget, gen)
     return _astar(task, heuristic, budget, gen)
@@ -180,4 +183,8 @@ def optimal_plan(task: Task, *, time_limit: float | None = None, max_expansions:
     make = HEURISTICS.get(heuristic)
     if make is None:
         raise PlannerError(f"unknown heuristic '{heuristic}'; choose from {', '.join(HEURISTICS)}")
-    return astar(task, make(task, deadline=budget.deadline), budget)
+    try:
+        h = make(task, deadline=budget.deadline)  # its set-up reads the clock too
+    except OutOfTime:
+        return _stopped("time_limit", budget, 0)
+    return astar(task, h, budget)

@@ -25,6 +25,13 @@ class OutOfTime(Exception):
     search catches it and returns status "timeout"."""
 
 
+def check_deadline(deadline: float | None) -> None:
+    """Raise `OutOfTime` when `deadline` (a `time.perf_counter()` reading) has passed: for the
+    set-up loops (successor buckets, the relaxed task) that run before any search loop does."""
+    if deadline is not None and time.perf_counter() >= deadline:
+        raise OutOfTime
+
+
 def resident_mb() -> float | None:
     """This process's resident memory in MiB (Linux `/proc/self/statm`); None where unknown."""
     try:

@@ -45,7 +45,7 @@ def blind(task: Task, *, deadline: float | None = None) -> Heuristic:
 
 
 def _compiled(task: Task, deadline: float | None, want_lmcut: bool) -> Heuristic:
-    rt = RelaxedTask(task)
+    rt = RelaxedTask(task, deadline)  # raises OutOfTime past the deadline
     args = (want_lmcut, rt.TRUE, rt.GOAL, rt.infinity, rt.pre_start, rt.pre_flat, rt.add_start, rt.add_flat,
             rt.pre_of_start, rt.pre_of_flat, rt.achievers_start, rt.achievers_flat, rt.cost_array,
             math.inf if deadline is None else deadline)

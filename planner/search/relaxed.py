@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.search.budget import check_deadline
 from planner.task import Task, iter_bits
 
 
@@ -29,12 +30,18 @@ def _csr(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
     return start, flat
 
 
+#: Actions between clock readings in the set-up loops (a power of two, minus one, as a mask).
+CHECK_EVERY = 1023
+
+
 class RelaxedTask:
     """See the module docstring. `pre[k]`, `add[k]`, `cost[k]` describe relaxed action k (the last
     one is the goal action); `pre_of[p]` / `achievers[q]` list the actions with p as a
     precondition / q as an effect, in action order."""
 
-    def __init__(self, task: Task) -> None:
+    def __init__(self, task: Task, deadline: float | None = None) -> None:
+        """Raises `OutOfTime` once `deadline` (a `time.perf_counter()` reading) has passed: on
+        tasks with tens of thousands of actions this set-up alone takes about a second."""
         fluent = task.fluent_mask
         static_true = task.init & ~fluent
         n = len(task.atoms)
@@ -45,7 +52,9 @@ class RelaxedTask:
         goal_atoms = list(iter_bits(task.goal_pos & fluent))
 
         candidates: list[tuple[list[int], list[int], int]] = []
-        for a in task.actions:
+        for i, a in enumerate(task.actions):
+            if not i & CHECK_EVERY:
+                check_deadline(deadline)
             if a.pre_pos & ~fluent & ~static_true:
                 continue  # a static precondition that never holds: the action never applies
             candidates.append((list(iter_bits(a.pre_pos & fluent)), list(iter_bits(a.add)), a.cost))
@@ -67,6 +76,7 @@ class RelaxedTask:
                             relevant_atoms.add(p)
                             stack.append(p)
 
+        check_deadline(deadline)
         pre: list[list[int]] = []
         add: list[list[int]] = []
         cost: list[int] = []
@@ -90,6 +100,7 @@ class RelaxedTask:
                 self.pre_of[p].append(k)
             for q in add[k]:
                 self.achievers[q].append(k)
+        check_deadline(deadline)
         mask = 0
         for q in relevant_atoms:
             mask |= 1 << q

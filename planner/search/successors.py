@@ -13,7 +13,11 @@ from __future__ import annotations
 
 from collections import Counter
 
+from planner.search.budget import check_deadline
 from planner.task import Task, iter_bits
+
+#: Actions between clock readings while the buckets are built (a power of two, minus one).
+CHECK_EVERY = 1023
 
 
 class SuccessorGenerator:
@@ -22,10 +26,13 @@ class SuccessorGenerator:
     state, cost) in the same order, which is what the searches need (one call, no attribute
     look-ups per action)."""
 
-    def __init__(self, task: Task) -> None:
+    def __init__(self, task: Task, deadline: float | None = None) -> None:
+        """Raises `OutOfTime` once `deadline` (a `time.perf_counter()` reading) has passed."""
         fluent = task.fluent_mask
         uses: Counter[int] = Counter()
-        for a in task.actions:
+        for i, a in enumerate(task.actions):
+            if not i & CHECK_EVERY:
+                check_deadline(deadline)
             uses.update(iter_bits(a.pre_pos & fluent))
         n = len(task.atoms)
         buckets: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
@@ -35,6 +42,8 @@ class SuccessorGenerator:
         moves: list[list[tuple[int, int, int, int, int, int]]] = [[] for _ in range(n)]
         always_moves: list[tuple[int, int, int, int, int, int]] = []
         for i, a in enumerate(task.actions):
+            if not i & CHECK_EVERY:
+                check_deadline(deadline)
             entry = (a.pre_pos, a.pre_neg, i)
             move = (a.pre_pos, a.pre_neg, i, ~a.delete, a.add, a.cost)
             keys = list(iter_bits(a.pre_pos & fluent))

@@ -33,9 +33,11 @@ from planner.task import Task
 CORPUS_DIR = (REPO / ".." / "shared" / "ipc-corpus").resolve()
 CORPUS_MISSING = f"IPC corpus not found at {CORPUS_DIR} (expected ../shared/ipc-corpus beside the repository)"
 
-# A small limit, the issue's `--time-limit 1`: the property is that it holds (the answer is the
-# exit-3 "timeout"), not how far a search gets.
-PLAN_TIME_LIMIT = 1.0
+# A small limit: the property is that it holds (the answer is the exit-3 "timeout" the issue's
+# `--time-limit 1` gives), not how far a search gets, and a quarter second checks it as well as
+# one second (the heuristic reads the clock every 0.1-1 ms) at a quarter of the suite's time: most
+# pairs run to the limit.
+PLAN_TIME_LIMIT = 0.25
 # What "stops at the limit" allows beyond it: the clock is read between expansions, and the
 # machine running the suite may be shared (at 0.5 s + 1.5 s, 16 more pairs overran on a machine
 # loaded 8x over its cores).
@@ -83,24 +85,6 @@ REFUSED: dict[str, str] = {
     "trucks": "forall",  # domain.pddl:24:9
 }
 
-# Pairs the built-in planner's time limit does not hold on yet: LM-cut's set-up and per-state
-# cost run past it (issue 13; helper "search" makes every limit bound heuristic computation).
-# Only their planning step is an expected failure (parsing and grounding must pass), and a pair
-# that plans within the limit passes; delete the entries once the fix has landed.
-LIMIT_OVERRUNS: set[str] = {
-    "agricola-opt18-strips", "agricola-sat18-strips", "barman-mco14-strips", "barman-sat11-strips",
-    "barman-sat14-strips", "childsnack-opt14-strips", "childsnack-sat14-strips", "data-network-opt18-strips",
-    "elevators-opt11-strips", "elevators-sat08-strips", "elevators-sat11-strips", "ged-sat14-strips", "grid",
-    "hiking-agl14-strips", "hiking-sat14-strips", "openstacks-agl14-strips", "openstacks-sat11-strips",
-    "openstacks-opt08-strips",  # 60 actions, yet ran past 8 s on main at 04:30 UTC: reported to the lead
-    "openstacks-sat14-strips", "organic-synthesis-split-sat18-strips", "parking-opt11-strips",
-    "parking-opt14-strips", "parking-sat11-strips", "parking-sat14-strips", "pipesworld-tankage",
-    "scanalyzer-sat11-strips", "slitherlink-opt23-adl", "slitherlink-sat23-adl", "termes-sat18-strips",
-    "tetris-opt14-strips", "tetris-sat14-strips", "thoughtful-mco14-strips", "thoughtful-sat14-strips",
-    "tidybot-opt14-strips", "tidybot-sat11-strips", "transport-sat11-strips", "transport-sat14-strips",
-    "visitall-sat11-strips", "visitall-sat14-strips",
-}
-
 # Grounded in the bench only: Fast Downward's translator needs over 60 s on it as well, and our
 # grounder some 40 s (80,000 actions), past what the default suite should spend on one pair.
 BENCH_ONLY = {"labyrinth-sat23-adl"}
@@ -142,7 +126,7 @@ def test_the_corpus_is_all_there() -> None:
         pytest.skip(CORPUS_MISSING)
     folders = {p.folder for p in pairs}
     assert len(pairs) == 147
-    assert set(REFUSED) <= folders and LIMIT_OVERRUNS <= folders and BENCH_ONLY <= folders
+    assert set(REFUSED) <= folders and BENCH_ONLY <= folders
 
 
 def _plan_in_child(task: Task, conn: multiprocessing.connection.Connection) -> None:
@@ -157,9 +141,8 @@ def _plan_in_child(task: Task, conn: multiprocessing.connection.Connection) -> N
 @functools.cache
 def _warm_up() -> None:
     """Plan a one-action task in this process once, so that the forked children inherit the
-    planner's compiled kernels instead of each compiling them inside its time limit. (A fresh
-    `explicable plan` pays that compilation, about 20 s on a loaded machine, outside any limit:
-    reported to the lead, search's part of issue 13.)"""
+    planner's kernels loaded (from numba's cache, which `make install` fills: planner/warmup.py)
+    instead of each loading them again inside its time limit."""
     from planner.search import optimal_plan
 
     d = parse_domain("(define (domain w) (:predicates (p) (q)) (:action a :precondition (p) :effect (q)))", "w")
@@ -213,6 +196,4 @@ def test_a_corpus_pair_is_planned_within_the_limit_or_refused_by_feature(pair: C
     task = ground(domain, problem)
     assert task.actions or not pair.fd_accepted
     fault = _plan_fault(task)
-    if fault is not None and pair.folder in LIMIT_OVERRUNS:
-        pytest.xfail(f"{fault} (known: LM-cut is not bounded by the time limit yet, issue 13)")
     assert fault is None, fault

@@ -14,6 +14,7 @@ from planner.pddl.model import Domain, Problem
 from planner.search import all_optimal_plans, optimal_plan
 from planner.search.budget import OutOfTime, SearchBudget, resident_mb
 from planner.search.heuristics import hmax, lmcut
+from planner.search.successors import SuccessorGenerator
 from planner.task import GroundAction, Task
 from planner.validate import validate
 
@@ -79,12 +80,24 @@ def test_the_chain_task_is_what_it_claims() -> None:
 def test_one_lmcut_evaluation_stops_at_the_deadline() -> None:
     """The kernel reads the clock inside its cut loop: with a passed deadline the evaluation of a
     state whose LM-cut needs 10,000 cuts raises instead of finishing."""
-    task = chains(100, 100)
-    h = lmcut(task, deadline=time.perf_counter())
+    task, small = chains(100, 100), chains(3, 4)
+    deadline = time.perf_counter() + 0.2  # passes after the set-ups below (which read it too)
+    h, h_small = lmcut(task, deadline=deadline), lmcut(small, deadline=deadline)
+    while time.perf_counter() < deadline:
+        time.sleep(0.01)
     with pytest.raises(OutOfTime):
         h(task.init)
-    small = chains(3, 4)
-    assert lmcut(small, deadline=time.perf_counter())(small.init) == 12  # too little work to look at the clock
+    assert h_small(small.init) == 12  # too little work to look at the clock
+
+
+def test_the_heuristic_and_successor_set_ups_stop_at_the_deadline() -> None:
+    """On tasks with tens of thousands of actions the relaxed task and the successor buckets take
+    about a second to build (openstacks-sat14 in the corpus test): both read the clock."""
+    task = chains(100, 100)
+    with pytest.raises(OutOfTime):
+        lmcut(task, deadline=time.perf_counter())
+    with pytest.raises(OutOfTime):
+        SuccessorGenerator(task, time.perf_counter())
 
 
 def test_a_time_limit_holds_inside_an_expensive_first_evaluation() -> None:
