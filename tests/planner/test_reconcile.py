@@ -269,7 +269,11 @@ STUDIES = Path(__file__).resolve().parents[2] / "studies"
 
 def _trained_on_synthetic_labels(study):  # type: ignore[no-untyped-def]
     """M_H after the published questionnaire answers, and Exp trained on simulated participants'
-    labels of the study's training plans against that M_H (the platform's own train())."""
+    labels of the study's training plans against that M_H (the platform's own train(), on the
+    learning tests' small grids: the default grids' search took 8 of this test's 13 s, and which
+    parameters win is test_learning's subject, not this one's)."""
+    from test_learning import small_grids
+
     from planner.features import build_features
     from planner.learning import train
     from planner.pddl.printer import print_domain
@@ -280,7 +284,7 @@ def _trained_on_synthetic_labels(study):  # type: ignore[no-untyped-def]
     labels = simulate_labels(study, participants=4, seed=0, noise=0.1, split="train", human=human)
     rows = build_features(study, labels, human=human, human_text=print_domain(human))
     report = train([(r.action, r.causal_link, r.state_sequence) for r in rows], [r.score for r in rows],
-                   [r.problem for r in rows], seed=0)
+                   [r.problem for r in rows], seed=0, grids=small_grids())
     return human, report.estimator
 
 
