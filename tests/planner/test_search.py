@@ -3,8 +3,10 @@ generator, and the admissibility of its heuristics against exact costs-to-go."""
 
 from __future__ import annotations
 
+import random
+
 import pytest
-from ipc_benchmarks import ipc_instance
+from ipc_benchmarks import REPO, ipc_instance
 from search_tasks import TINY, exact_cost_to_go, reachable_states, tiny_task
 
 from planner.errors import PlannerError
@@ -90,6 +92,31 @@ def test_the_successor_generator_lists_exactly_the_applicable_actions(source: st
     graph = reachable_states(task)
     for state, out in graph.items():
         assert gen.applicable(state) == [i for i, _, _ in out]
+        assert gen.successors(state) == out
+
+
+@pytest.mark.parametrize("pair", [("childsnack-sat14-strips/domain.pddl", "childsnack-sat14-strips/child-snack_pfile05.pddl"),
+                                  ("hiking-agl14-strips/domain.pddl", "hiking-agl14-strips/testing-3-4-3.pddl")],
+                         ids=["childsnack-sat14", "hiking-agl14"])
+def test_the_successor_tree_lists_exactly_the_applicable_actions_on_large_corpus_tasks(pair) -> None:
+    """Thousands of actions filed three and four levels deep (`SPLIT`, `MAX_DEPTH`): on the
+    states of random walks, the tree's answer is the one of testing every action."""
+    corpus = REPO.parent / "shared" / "ipc-corpus"
+    if not (corpus / pair[0]).is_file():
+        pytest.skip(f"corpus pair not found under {corpus}")
+    domain = load_domain(corpus / pair[0])
+    task = ground(domain, load_problem(corpus / pair[1], domain))
+    gen = SuccessorGenerator(task)
+    rng = random.Random(0)
+    for _ in range(4):
+        state = task.init
+        for _ in range(15):
+            out = [(i, a.apply(state), a.cost) for i, a in enumerate(task.actions) if a.applicable(state)]
+            assert gen.successors(state) == out
+            assert gen.applicable(state) == [i for i, _, _ in out]
+            if not out:
+                break
+            state = rng.choice(out)[1]
 
 
 @pytest.mark.parametrize("source", ["switches", "corridor", "ring", "locked", "gripper/prob01",
