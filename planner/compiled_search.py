@@ -40,6 +40,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 from numba import njit
@@ -302,19 +303,19 @@ class CompiledSearch:
         return i
 
     def _flush_humans(self) -> None:
-        """Append the pending summaries to the ragged h_* arrays, one numpy write per array."""
+        """Append the pending summaries to the ragged h_* arrays: a few numpy calls per array
+        for the whole batch (one per summary cost more than the rest of a small search)."""
         pending, self._pending_humans = self._pending_humans, []
         if not pending:
             return
         first, self.n_human = self.n_human, self.n_human + len(pending)
-        for kind, rows in (("action", [_positions(h.actions) for h in pending]),
-                           ("link", [_positions(h.links) for h in pending]),
-                           ("state", [np.asarray(h.states, dtype=np.int64) for h in pending])):
+        for kind, (lengths, values) in (("action", _ragged_positions([h.actions for h in pending])),
+                                        ("link", _ragged_positions([h.links for h in pending])),
+                                        ("state", _ragged_tuples([h.states for h in pending]))):
             starts = _grown(getattr(self, f"h_{kind}_start"), self.n_human + 1)
-            lengths = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
             starts[first + 1: self.n_human + 1] = starts[first] + np.cumsum(lengths)
             flat = _grown(getattr(self, f"h_{kind}"), int(starts[self.n_human]) + 1)
-            flat[starts[first]: starts[self.n_human]] = np.concatenate(rows)
+            flat[starts[first]: starts[self.n_human]] = values
             setattr(self, f"h_{kind}_start", starts)
             setattr(self, f"h_{kind}", flat)
 
@@ -426,13 +427,22 @@ class CompiledSearch:
         return False
 
 
-def _positions(bits: int) -> np.ndarray:
-    """The indices of the set bits of `bits`, lowest first (as `iter_bits`, without a Python
-    step per bit: a summary's link set has dozens)."""
-    if not bits:
-        return np.zeros(0, dtype=np.int64)
-    raw = np.frombuffer(bits.to_bytes((bits.bit_length() + 7) // 8, "little"), dtype=np.uint8)
-    return np.flatnonzero(np.unpackbits(raw, bitorder="little")).astype(np.int64)
+def _ragged_positions(sets: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Per int bitset of `sets`, how many bits it has, and all their indices, set after set,
+    each lowest first: one unpacking of the bitsets laid side by side as rows of bytes."""
+    width = (max(sets).bit_length() + 7) // 8  # the sets are non-negative: the widest is the largest
+    if width == 0:
+        return np.zeros(len(sets), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    raw = np.frombuffer(b"".join(x.to_bytes(width, "little") for x in sets), dtype=np.uint8)
+    rows, columns = np.nonzero(np.unpackbits(raw.reshape(len(sets), width), axis=1, bitorder="little"))
+    return np.bincount(rows, minlength=len(sets)).astype(np.int64), columns.astype(np.int64)
+
+
+def _ragged_tuples(rows: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
+    """Per tuple of `rows` its length, and all their items, row after row."""
+    lengths = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
+    values = np.fromiter(chain.from_iterable(rows), dtype=np.int64, count=int(lengths.sum()))
+    return lengths, values
 
 
 def _distinct(values):  # type: ignore[no-untyped-def]

@@ -415,13 +415,9 @@ def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budge
     """The same search, its loop in `planner.compiled_search` (see there for what departs)."""
     search = compiled_search.CompiledSearch(problem.robot, problem.human, problem.space, problem.model,
                                             tables.expected, tables.humans, max_cost, tables.gen)
-    # The first call in a process loads the compiled loop from numba's cache (or compiles it after
-    # an install): seconds that are no search work, so they extend the deadline instead of using it.
-    loaded = time.perf_counter()
+    # The first call in a process loads the compiled loop from numba's cache (milliseconds; the
+    # cache is filled by `make install`, planner/warmup.py): inside the time limit like the rest.
     search.load()
-    if deadline is not None:
-        deadline += time.perf_counter() - loaded
-        tables.humans.deadline = deadline
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
     best_score = -math.inf
