@@ -12,6 +12,7 @@ import pytest
 from planner.errors import PlannerError
 from planner.pddl.model import Domain, Problem
 from planner.search import all_optimal_plans, optimal_plan
+from planner.search import relaxed
 from planner.search.budget import OutOfTime, SearchBudget, resident_mb
 from planner.search.heuristics import hmax, lmcut
 from planner.search.successors import SuccessorGenerator
@@ -77,17 +78,16 @@ def test_the_chain_task_is_what_it_claims() -> None:
     assert r.status == "solved" and r.cost == 12
 
 
-def test_one_lmcut_evaluation_stops_at_the_deadline() -> None:
+def test_one_lmcut_evaluation_stops_at_the_deadline(monkeypatch: pytest.MonkeyPatch) -> None:
     """The kernel reads the clock inside its cut loop: with a passed deadline the evaluation of a
-    state whose LM-cut needs 10,000 cuts raises instead of finishing."""
+    state whose LM-cut needs 10,000 cuts raises instead of finishing. (The set-up's own clock
+    reading is switched off here: the next test holds it to the deadline.)"""
+    monkeypatch.setattr(relaxed, "check_deadline", lambda deadline: None)
     task, small = chains(100, 100), chains(3, 4)
-    deadline = time.perf_counter() + 0.2  # passes after the set-ups below (which read it too)
-    h, h_small = lmcut(task, deadline=deadline), lmcut(small, deadline=deadline)
-    while time.perf_counter() < deadline:
-        time.sleep(0.01)
+    h = lmcut(task, deadline=time.perf_counter())
     with pytest.raises(OutOfTime):
         h(task.init)
-    assert h_small(small.init) == 12  # too little work to look at the clock
+    assert lmcut(small, deadline=time.perf_counter())(small.init) == 12  # too little work to look at the clock
 
 
 def test_the_heuristic_and_successor_set_ups_stop_at_the_deadline() -> None:

@@ -84,6 +84,8 @@ def test_the_time_limit_holds_when_the_kernels_are_not_compiled_yet(tmp_path: Pa
     out = json.loads(r.stdout)
     if r.returncode == 3:
         assert (out["status"], out["stopped_by"], out["plan"]) == ("timeout", "--time-limit", None)
-    # The limit plus the backstop's 0.2 s grace, and slack for a loaded machine's signal delivery.
-    assert out["seconds"] < 2.0, out
+    # The limit plus the backstop's 0.2 s grace, and slack for a loaded machine (the signal is
+    # handled between two steps of numba's compiler, some of which are long calls into LLVM).
+    # Without the backstop this took 4.6 s on an idle machine, some 20 s on a loaded one.
+    assert out["seconds"] < 3.0, out
     assert "Traceback" not in r.stderr
