@@ -50,6 +50,10 @@ class Settings(BaseSettings):
     # SQLite waits this long for another writer (PRAGMA busy_timeout), PostgreSQL for a row lock
     # (lock_timeout), before giving up; the request then gets a 503 with Retry-After, not a hang.
     sqlite_busy_timeout_ms: int = Field(default=5_000, ge=0)
+    # NORMAL: an acknowledged write survives the server being killed (WAL); FULL also survives
+    # a power cut, at an fsync per commit, which SQLite's one-writer-at-a-time makes the limit of
+    # the whole server's write rate (see app.db).
+    sqlite_synchronous: Literal["NORMAL", "FULL"] = "NORMAL"
     # Threads of one server process that use the database at once; the connection pool has
     # exactly this many connections (one per thread), so no request ever waits for the pool.
     # Few: their work is mostly Python (SQLAlchemy) under the GIL, so more threads add no

@@ -8,7 +8,12 @@ renders anything. The pool holds exactly `db_threads` connections, so a thread n
 connection; a request that cannot get a thread in time gets `DatabaseBusy` (503 + Retry-After).
 `/healthz` uses a small engine of its own, so it answers even when every thread is busy.
 
-SQLite (the default) runs in WAL mode with foreign keys on and a busy timeout. pysqlite's own
+SQLite (the default) runs in WAL mode with foreign keys on and a busy timeout, and by default
+`synchronous = NORMAL` (`SQLITE_SYNCHRONOUS`): a commit is in the write-ahead log when it returns,
+so a killed or crashed server loses nothing it acknowledged; only an operating-system crash or a
+power cut can undo the last commits. FULL adds an fsync to every commit (about 3 ms on the
+development machine's disk), and since SQLite commits one writer at a time that fsync caps the
+whole server at a few hundred writes per second. pysqlite's own
 transaction handling is switched off so that we emit BEGIN ourselves: write transactions start
 with `BEGIN IMMEDIATE`, taking the write lock up front, so two writers never both read a snapshot
 and then fail to upgrade it (SQLITE_BUSY_SNAPSHOT); readers keep plain deferred `BEGIN` and run
@@ -67,7 +72,7 @@ def make_engine(settings: Settings, *, pool_size: int | None = None, timeout_sec
             url, **pooling, pool_timeout=settings.db_queue_timeout_seconds,
             connect_args={"check_same_thread": False, "timeout": busy_ms / 1000},
         )
-        _configure_sqlite(engine, busy_ms)
+        _configure_sqlite(engine, busy_ms, settings.sqlite_synchronous)
         if timeout_seconds is None:  # the health engine writes nothing
             _register_sqlite_writers(engine, busy_ms / 1000)
         return engine
@@ -75,12 +80,14 @@ def make_engine(settings: Settings, *, pool_size: int | None = None, timeout_sec
     # lock_timeout: a row lock held too long (a stuck transaction, an admin's manual UPDATE) ends
     # the wait with an error (503 + Retry-After) as SQLite's busy timeout does, never a hang.
     lock_ms = settings.sqlite_busy_timeout_ms if timeout_seconds is None else int(timeout_seconds * 1000)
-    return create_engine(url, pool_pre_ping=True, **pooling,
+    # No pool_pre_ping: it costs a round trip per request. A connection the server dropped (a
+    # restart) fails its request with a 503 + Retry-After, and the pool replaces it.
+    return create_engine(url, pool_recycle=3600, **pooling,
                          pool_timeout=settings.db_queue_timeout_seconds,
                          connect_args={"connect_timeout": connect_timeout, "options": f"-c lock_timeout={lock_ms}"})
 
 
-def _configure_sqlite(engine: Engine, busy_timeout_ms: int) -> None:
+def _configure_sqlite(engine: Engine, busy_timeout_ms: int, synchronous: str) -> None:
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         # Take over transaction control from pysqlite (it would BEGIN lazily before DML only).
@@ -91,9 +98,8 @@ def _configure_sqlite(engine: Engine, busy_timeout_ms: int) -> None:
             cursor.execute(f"PRAGMA busy_timeout = {int(busy_timeout_ms)}")
             if engine.url.database not in (None, "", ":memory:"):
                 cursor.execute("PRAGMA journal_mode = WAL")
-                # FULL: a committed (acknowledged) response survives power loss too; WAL's
-                # usual NORMAL could drop the last few commits.
-                cursor.execute("PRAGMA synchronous = FULL")
+                # See the module docstring; the setting admits only NORMAL and FULL.
+                cursor.execute(f"PRAGMA synchronous = {synchronous}")
         finally:
             cursor.close()
 

@@ -35,6 +35,7 @@ from sqlalchemy.orm import Session
 
 from app.db import RetryTransaction
 from app.models import Assignment, Participant, Plan, PlanSlot, Study, StudyVersion
+from app.services.facts import VersionFacts, version_facts
 from planner.study import phase_settings
 
 
@@ -47,7 +48,7 @@ class AssignmentRules:
     lease_minutes: int
 
     @classmethod
-    def of(cls, version: StudyVersion, phase: str, *, idle_minutes: int | None = None) -> AssignmentRules:
+    def of(cls, version: VersionFacts | StudyVersion, phase: str, *, idle_minutes: int | None = None) -> AssignmentRules:
         """The phase's rules; `idle_minutes` (the platform's `slot_idle_minutes`) caps the lease,
         so a participant who stops showing steps gives the plans back soon."""
         s = phase_settings(version.settings, phase)
@@ -64,11 +65,12 @@ def _slot_is_free(now: datetime):  # type: ignore[no-untyped-def]
     )
 
 
-def _free_slots_by_plan(session: Session, participant: Participant, now: datetime) -> dict[int, list[PlanSlot]]:
-    """Free slots of the participant's phase, per plan, leaving out plans they already had."""
+def _free_counts(session: Session, participant: Participant, now: datetime) -> dict[int, int]:
+    """Free slots of the participant's phase per plan, leaving out plans they already had: one
+    aggregate query (the slots themselves are read only for the plans chosen)."""
     had = select(Assignment.plan_id).where(Assignment.participant_id == participant.id)
-    rows = session.scalars(
-        select(PlanSlot)
+    rows = session.execute(
+        select(PlanSlot.plan_id, func.count())
         .join(Plan, Plan.id == PlanSlot.plan_id)
         .where(
             Plan.study_version_id == participant.study_version_id,
@@ -76,12 +78,21 @@ def _free_slots_by_plan(session: Session, participant: Participant, now: datetim
             Plan.id.not_in(had),
             _slot_is_free(now),
         )
-        .order_by(PlanSlot.plan_id, PlanSlot.slot_no)
-        .execution_options(populate_existing=True)
+        .group_by(PlanSlot.plan_id)
+        .order_by(PlanSlot.plan_id)
     ).all()
-    by_plan: dict[int, list[PlanSlot]] = {}
-    for slot in rows:
-        by_plan.setdefault(slot.plan_id, []).append(slot)
+    return {plan_id: count for plan_id, count in rows}
+
+
+def _free_slots(session: Session, plan_ids: list[int], now: datetime) -> dict[int, list[tuple[int, int | None]]]:
+    """(slot id, holder) of the free slots of each of `plan_ids`, lowest slot number first."""
+    by_plan: dict[int, list[tuple[int, int | None]]] = {plan_id: [] for plan_id in plan_ids}
+    for slot_id, plan_id, holder in session.execute(
+        select(PlanSlot.id, PlanSlot.plan_id, PlanSlot.assignment_id)
+        .where(PlanSlot.plan_id.in_(plan_ids), _slot_is_free(now))
+        .order_by(PlanSlot.plan_id, PlanSlot.slot_no)
+    ):
+        by_plan[plan_id].append((slot_id, holder))
     return by_plan
 
 
@@ -97,14 +108,16 @@ def _serialize_study(session: Session, study_id: int) -> None:
     session.execute(update(Study).where(Study.id == study_id).values(assignment_seq=Study.assignment_seq + 1))
 
 
-def _claim_slot(session: Session, slot: PlanSlot, assignment: Assignment, now: datetime, lease: timedelta) -> bool:
-    """Take `slot` for `assignment` iff it is still exactly as we saw it and still free."""
-    seen_holder = slot.assignment_id
+def _claim_slot(session: Session, slot: tuple[int, int | None], assignment: Assignment, now: datetime,
+                lease: timedelta) -> bool:
+    """Take `slot` (id, holder as seen) for `assignment` iff it is still exactly as we saw it and
+    still free."""
+    slot_id, seen_holder = slot
     holder_matches = (PlanSlot.assignment_id.is_(None) if seen_holder is None
                       else PlanSlot.assignment_id == seen_holder)
     result = session.execute(
         update(PlanSlot)
-        .where(PlanSlot.id == slot.id, holder_matches, _slot_is_free(now))
+        .where(PlanSlot.id == slot_id, holder_matches, _slot_is_free(now))
         .values(assignment_id=assignment.id, lease_expires_at=now + lease)
         .execution_options(synchronize_session=False)
     )
@@ -118,30 +131,37 @@ def _claim_slot(session: Session, slot: PlanSlot, assignment: Assignment, now: d
     return True
 
 
-def _choose(by_plan: dict[int, list[PlanSlot]], count: int, rng: random.Random) -> list[int]:
+def _choose(free: dict[int, int], count: int, rng: random.Random) -> list[int]:
     """The `count` plans with the most free slots; ties in the participant's seeded order."""
-    plans = list(by_plan)
+    plans = list(free)
     rng.shuffle(plans)
-    plans.sort(key=lambda p: len(by_plan[p]), reverse=True)  # stable: keeps the shuffled ties
+    plans.sort(key=lambda p: free[p], reverse=True)  # stable: keeps the shuffled ties
     return plans[:count]
 
 
 def _claim_plans(session: Session, participant: Participant, rules: AssignmentRules, now: datetime,
-                 positions: list[int], rng: random.Random) -> list[Assignment]:
-    """Claim one new plan for each of `positions` (fewer if the pool runs dry)."""
-    by_plan = _free_slots_by_plan(session, participant, now)
-    chosen = _choose(by_plan, len(positions), rng)
+                 positions: list[int], rng: random.Random, free: dict[int, int] | None = None, *,
+                 shuffle: bool = False) -> list[Assignment]:
+    """Claim one new plan for each of `positions` (fewer if the pool runs dry). With `shuffle`
+    the positions are dealt in the participant's seeded order: the plans were chosen for balance,
+    the order they are shown in is the participant's own."""
+    free = _free_counts(session, participant, now) if free is None else free
+    chosen = _choose(free, len(positions), rng)
+    dealt = positions[:len(chosen)]
+    if shuffle:
+        rng.shuffle(dealt)
     lease = timedelta(minutes=rules.lease_minutes)
-    claimed: list[Assignment] = []
-    for plan_id, position in zip(chosen, positions, strict=False):  # fewer if the pool ran dry
-        assignment = Assignment(participant_id=participant.id, plan_id=plan_id, position=position,
-                                status="active", created_at=now)
-        session.add(assignment)
-        session.flush()
-        if not any(_claim_slot(session, slot, assignment, now, lease) for slot in by_plan[plan_id]):
+    claimed = [Assignment(participant_id=participant.id, plan_id=plan_id, position=position, status="active",
+                          created_at=now) for plan_id, position in zip(chosen, dealt, strict=True)]
+    session.add_all(claimed)
+    session.flush()
+    slots = _free_slots(session, chosen, now)
+    for assignment in claimed:
+        # Claims of one study run one at a time (`_serialize_study`), so the first free slot is
+        # taken; the others cover a lease that expired between the two reads.
+        if not any(_claim_slot(session, slot, assignment, now, lease) for slot in slots[assignment.plan_id]):
             # Only a claim that bypassed the study serialization can get here; start over.
             raise RetryTransaction()
-        claimed.append(assignment)
     return claimed
 
 
@@ -162,55 +182,57 @@ def start_labelling(session: Session, *, participant: Participant, now: datetime
     )
     if moved.rowcount != 1:
         return False
-    version = session.get(StudyVersion, participant.study_version_id)
-    assert version is not None
-    rules = AssignmentRules.of(version, participant.phase, idle_minutes=idle_minutes)
+    rules = _rules(session, participant, idle_minutes)
     _serialize_study(session, participant.study_id)
     wanted = min(rules.plans_per_participant, _phase_plan_count(session, participant))
-    free_plans = len(_free_slots_by_plan(session, participant, now))
-    if wanted == 0 or free_plans < wanted:
+    free = _free_counts(session, participant, now)
+    if wanted == 0 or len(free) < wanted:
         session.execute(update(Participant).where(Participant.id == participant.id)
                         .values(stage="no_places").execution_options(synchronize_session=False))
         return True
-    rng = random.Random(participant.seed)
-    claimed = _claim_plans(session, participant, rules, now, list(range(1, wanted + 1)), rng)
-    # The plans were chosen for balance; the order they are shown in is the participant's own.
-    order = [a.position for a in claimed]
-    rng.shuffle(order)
-    for assignment, position in zip(claimed, order, strict=True):
-        assignment.position = position
-    session.flush()
+    _claim_plans(session, participant, rules, now, list(range(1, wanted + 1)), random.Random(participant.seed),
+                 free, shuffle=True)
     return True
 
 
+def _rules(session: Session, participant: Participant, idle_minutes: int | None) -> AssignmentRules:
+    return AssignmentRules.of(version_facts(session, participant.study_version_id), participant.phase,
+                              idle_minutes=idle_minutes)
+
+
 def refresh_leases(session: Session, *, participant: Participant, now: datetime,
-                   idle_minutes: int | None = None) -> None:
+                   idle_minutes: int | None = None) -> list[Assignment]:
     """Renew the participant's leases, and give a replacement plan for each position whose
-    assignment lapsed (its lease expired and the slot went to someone else), if one is free."""
+    assignment lapsed (its lease expired and the slot went to someone else), if one is free.
+
+    Returns the participant's assignments as they are after the renewal (read after it: an
+    assignment that lapsed just before shows as lapsed). Two statements when nothing lapsed."""
     if participant.stage != "labelling":
-        return
-    version = session.get(StudyVersion, participant.study_version_id)
-    assert version is not None
-    rules = AssignmentRules.of(version, participant.phase, idle_minutes=idle_minutes)
-    assignments = session.scalars(
-        select(Assignment).where(Assignment.participant_id == participant.id)
-        .execution_options(populate_existing=True)
-    ).all()
-    active = [a.id for a in assignments if a.status == "active"]
-    if active:
-        session.execute(
-            update(PlanSlot)
-            .where(PlanSlot.assignment_id.in_(active), PlanSlot.completed_at.is_(None))
-            .values(lease_expires_at=now + timedelta(minutes=rules.lease_minutes))
-            .execution_options(synchronize_session=False)
-        )
+        return []
+    rules = _rules(session, participant, idle_minutes)
+    active = select(Assignment.id).where(Assignment.participant_id == participant.id, Assignment.status == "active")
+    session.execute(
+        update(PlanSlot)
+        .where(PlanSlot.assignment_id.in_(active.scalar_subquery()), PlanSlot.completed_at.is_(None))
+        .values(lease_expires_at=now + timedelta(minutes=rules.lease_minutes))
+        .execution_options(synchronize_session=False)
+    )
+    assignments = assignments_of(session, participant)
     covered = {a.position for a in assignments if a.status != "lapsed"}
     uncovered = sorted({a.position for a in assignments} - covered)
     if not uncovered:
-        return
+        return assignments
     _serialize_study(session, participant.study_id)
     rng = random.Random(participant.seed * 1_000_003 + len(assignments))
-    _claim_plans(session, participant, rules, now, uncovered, rng)
+    return assignments + _claim_plans(session, participant, rules, now, uncovered, rng)
+
+
+def assignments_of(session: Session, participant: Participant) -> list[Assignment]:
+    """The participant's assignments as the database has them now."""
+    return list(session.scalars(
+        select(Assignment).where(Assignment.participant_id == participant.id)
+        .execution_options(populate_existing=True)
+    ).all())
 
 
 def complete_slot(session: Session, *, assignment: Assignment, now: datetime) -> bool:

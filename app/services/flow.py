@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime
 
-from sqlalchemy import select
+from sqlalchemy import and_, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -23,6 +23,7 @@ from app.errors import Conflict, InvalidInput, StudyUnavailable
 from app.models import Assignment, Label, Participant, QuestionnaireAnswer, StepShown, Study, StudyVersion
 from app.security import new_resume_code, new_secret
 from app.services import assignment as pool
+from app.services import facts
 from app.services import offer
 from app.services.phase import questions_in_phase
 
@@ -112,19 +113,24 @@ def start(session: Session, *, participant: Participant, now: datetime, idle_min
         _advance_if_done(session, participant, now)
 
 
-def touch(session: Session, *, participant: Participant, now: datetime, idle_minutes: int | None = None) -> None:
+def touch(session: Session, *, participant: Participant, now: datetime, idle_minutes: int | None = None,
+          fresh: bool = False) -> list[Assignment]:
     """Renew the leases of a participant who is active (showed a step, labelled, submitted), and
-    claim a replacement for any plan that lapsed meanwhile."""
-    session.refresh(participant)
-    pool.refresh_leases(session, participant=participant, now=now, idle_minutes=idle_minutes)
-    _advance_if_done(session, participant, now)
+    claim a replacement for any plan that lapsed meanwhile; their assignments as they are now.
+    `fresh`: the participant was read in this transaction already (no need to read it again)."""
+    if not fresh:
+        session.refresh(participant)
+    assignments = pool.refresh_leases(session, participant=participant, now=now, idle_minutes=idle_minutes)
+    _advance_if_done(session, participant, now, assignments)
+    return assignments
 
 
 def _writable(session: Session, participant: Participant, assignment: Assignment, now: datetime,
-              idle_minutes: int | None) -> Assignment:
-    """Renew leases, then re-read the assignment: was it lapsed meanwhile?"""
-    touch(session, participant=participant, now=now, idle_minutes=idle_minutes)
-    session.refresh(assignment)
+              idle_minutes: int | None, fresh: bool = False) -> Assignment:
+    """Renew leases, then look at the assignment as the renewal left it: was it lapsed meanwhile?"""
+    assignments = touch(session, participant=participant, now=now, idle_minutes=idle_minutes, fresh=fresh)
+    if assignment not in assignments:  # not labelling any more: read it as it is
+        session.refresh(assignment)
     if assignment.status == "lapsed":
         raise Conflict(
             "This plan was given to another participant because the page was idle for too long. "
@@ -133,17 +139,25 @@ def _writable(session: Session, participant: Participant, assignment: Assignment
     return assignment
 
 
-def _check_step(assignment: Assignment, step: int) -> None:
-    count = len(assignment.plan.steps)
+def _steps(session: Session, assignment: Assignment) -> tuple[str, ...]:
+    return facts.plan_facts(session, assignment.plan_id).steps
+
+
+def _check_step(session: Session, assignment: Assignment, step: int) -> None:
+    count = len(_steps(session, assignment))
     if not 1 <= step <= count:
         raise InvalidInput(f"Step {step} does not exist: this plan has steps 1 to {count}.")
 
 
 def record_shown(session: Session, *, participant: Participant, assignment: Assignment, step: int,
-                 now: datetime, idle_minutes: int | None = None) -> StepShown | None:
+                 now: datetime, idle_minutes: int | None = None, fresh: bool = False) -> StepShown | None:
     """Note that the animation showed `step`; the first time is kept, the last updated."""
-    _check_step(assignment, step)
-    assignment = _writable(session, participant, assignment, now, idle_minutes)
+    _check_step(session, assignment, step)
+    assignment = _writable(session, participant, assignment, now, idle_minutes, fresh)
+    return _put_shown(session, assignment, step, now)
+
+
+def _put_shown(session: Session, assignment: Assignment, step: int, now: datetime) -> StepShown | None:
     if assignment.status == "completed":
         return None  # replaying a submitted plan in another tab changes nothing
     row = session.scalar(select(StepShown).where(StepShown.assignment_id == assignment.id, StepShown.step == step))
@@ -168,11 +182,11 @@ def _stored_labels(session: Session, assignment: Assignment) -> dict[int, Label]
     return {r.step: r for r in rows}
 
 
-def _put_label(session: Session, assignment: Assignment, step: int, value: int, shown: StepShown,
+def _put_label(session: Session, assignment: Assignment, step: int, value: int, shown_at: datetime,
                existing: Label | None, now: datetime) -> Label:
     if existing is None:
-        label = Label(assignment_id=assignment.id, step=step, action=assignment.plan.steps[step - 1],
-                      value=value, shown_at=shown.first_shown_at, labelled_at=now, updated_at=now)
+        label = Label(assignment_id=assignment.id, step=step, action=_steps(session, assignment)[step - 1],
+                      value=value, shown_at=shown_at, labelled_at=now, updated_at=now)
         session.add(label)
         flush_or_retry(session)
         return label
@@ -192,19 +206,30 @@ def parse_label_value(raw: str | None) -> int:
 
 
 def record_label(session: Session, *, participant: Participant, assignment: Assignment, step: int,
-                 value: int, now: datetime, idle_minutes: int | None = None) -> Label:
+                 value: int, now: datetime, idle_minutes: int | None = None, fresh: bool = False) -> Label:
     """Store (or change, before submission) the label of one action."""
-    _check_step(assignment, step)
-    assignment = _writable(session, participant, assignment, now, idle_minutes)
-    stored = _stored_labels(session, assignment)
+    _check_step(session, assignment, step)
+    assignment = _writable(session, participant, assignment, now, idle_minutes, fresh)
+    return _set_label(session, assignment, step, value, now)
+
+
+def _set_label(session: Session, assignment: Assignment, step: int, value: int, now: datetime) -> Label:
+    # The step's "shown" row and its label, if any, in one query (a label exists only for a
+    # step that was shown).
+    found = session.execute(
+        select(StepShown.first_shown_at, Label).select_from(StepShown)
+        .outerjoin(Label, and_(Label.assignment_id == StepShown.assignment_id, Label.step == StepShown.step))
+        .where(StepShown.assignment_id == assignment.id, StepShown.step == step)
+        .execution_options(populate_existing=True)
+    ).first()
+    stored: Label | None = found[1] if found is not None else None
     if assignment.status == "completed":
-        if step in stored and stored[step].value == value:
-            return stored[step]
+        if stored is not None and stored.value == value:
+            return stored
         raise Conflict("This plan was already submitted; its labels can no longer change.")
-    shown = _shown_steps(session, assignment).get(step)
-    if shown is None:
+    if found is None:
         raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
-    return _put_label(session, assignment, step, value, shown, stored.get(step), now)
+    return _put_label(session, assignment, step, value, found[0], stored, now)
 
 
 def parse_plan_labels(form: Mapping[str, str], step_count: int) -> dict[int, int]:
@@ -221,10 +246,10 @@ def parse_plan_labels(form: Mapping[str, str], step_count: int) -> dict[int, int
 
 
 def submit_plan(session: Session, *, participant: Participant, assignment: Assignment,
-                labels: dict[int, int], now: datetime, idle_minutes: int | None = None) -> None:
+                labels: dict[int, int], now: datetime, idle_minutes: int | None = None, fresh: bool = False) -> None:
     """Submit a plan's labels: every action labelled, every labelled step shown, then final."""
-    assignment = _writable(session, participant, assignment, now, idle_minutes)
-    count = len(assignment.plan.steps)
+    assignment = _writable(session, participant, assignment, now, idle_minutes, fresh)
+    count = len(_steps(session, assignment))
     stored = _stored_labels(session, assignment)
     if assignment.status == "completed":
         if all(step in stored and stored[step].value == v for step, v in labels.items()):
@@ -242,13 +267,13 @@ def submit_plan(session: Session, *, participant: Participant, assignment: Assig
     if unseen:
         raise InvalidInput(f"Steps {', '.join(map(str, unseen))} were not shown yet; watch the whole plan first.")
     for step, value in sorted(labels.items()):
-        _put_label(session, assignment, step, value, shown[step], stored.get(step), now)
+        _put_label(session, assignment, step, value, shown[step].first_shown_at, stored.get(step), now)
     if not pool.complete_slot(session, assignment=assignment, now=now):
         raise Conflict("This plan was given to another participant meanwhile; continue with your next plan.")
     assignment.status = "completed"
     assignment.completed_at = now
     session.flush()
-    _advance_if_done(session, participant, now)
+    _advance_if_done(session, participant, now, pool.assignments_of(session, participant))
 
 
 def parse_answers(form: Mapping[str, str], questions: list[dict[str, object]]) -> dict[str, str]:
@@ -288,21 +313,21 @@ def submit_questionnaire(session: Session, *, participant: Participant, answers:
     _complete(session, participant, now)
 
 
-def needs_questionnaire(participant: Participant, version: StudyVersion) -> bool:
+def needs_questionnaire(participant: Participant, version: StudyVersion | facts.VersionFacts) -> bool:
     return questions_in_phase(version, participant.phase) > 0
 
 
-def _advance_if_done(session: Session, participant: Participant, now: datetime) -> None:
-    """After the last plan: on to the questionnaire (training phase) or to completion."""
+def _advance_if_done(session: Session, participant: Participant, now: datetime,
+                     assignments: list[Assignment] | None = None) -> None:
+    """After the last plan: on to the questionnaire (training phase) or to completion.
+    `assignments`: the participant's, as read in this transaction (else they are read here)."""
     if participant.stage != "labelling":
         return
-    open_left = session.scalar(select(Assignment.id).where(
-        Assignment.participant_id == participant.id, Assignment.status == "active").limit(1))
-    if open_left is not None:
+    if assignments is None:
+        assignments = pool.assignments_of(session, participant)
+    if any(a.status == "active" for a in assignments):
         return
-    version = session.get(StudyVersion, participant.study_version_id)
-    assert version is not None
-    if needs_questionnaire(participant, version):
+    if needs_questionnaire(participant, facts.version_facts(session, participant.study_version_id)):
         participant.stage = "questionnaire"
     else:
         _complete(session, participant, now)
@@ -310,8 +335,7 @@ def _advance_if_done(session: Session, participant: Participant, now: datetime) 
 
 
 def _complete(session: Session, participant: Participant, now: datetime) -> None:
-    version = session.get(StudyVersion, participant.study_version_id)
-    assert version is not None
+    version = facts.version_facts(session, participant.study_version_id)
     participant.stage = "completed"
     participant.completed_at = now
     participant.completion_code = version.settings.get("completion_code") or secrets.token_hex(4).upper()

@@ -16,13 +16,14 @@ from sqlalchemy.orm import Session
 
 from app.db import run_write
 from app.errors import InvalidInput, StudyUnavailable
-from app.models import Participant, Plan, StudyVersion
+from app.models import Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
 from app.services import flow
+from app.services.facts import PlanFacts, plan_facts
 from app.services.participant_pages import (
     current_url,
-    find_assignment,
     find_participant,
+    find_plan_target,
     find_study,
     no_places_page,
 )
@@ -70,10 +71,12 @@ def resume(session: Session, *, slug: str, typed_code: str) -> Entered:
 
 
 def start(session: Session, *, slug: str, token: str | None, now: datetime, idle_minutes: int) -> Redirect:
-    study, participant = find_participant(session, slug=slug, token=token)
-    run_write(session, lambda s: flow.start(s, participant=participant, now=now, idle_minutes=idle_minutes))
-    session.refresh(participant)
-    return Redirect(current_url(session, study, participant))
+    def work(s: Session) -> Redirect:
+        study, participant = find_participant(s, slug=slug, token=token)
+        flow.start(s, participant=participant, now=now, idle_minutes=idle_minutes)
+        return Redirect(current_url(s, study, participant))
+
+    return run_write(session, work)
 
 
 def recheck_places(session: Session, *, slug: str, token: str | None, now: datetime,
@@ -92,11 +95,12 @@ def recheck_places(session: Session, *, slug: str, token: str | None, now: datet
     return no_places_page(study, participant, session)
 
 
-def _plan_target(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str):  # type: ignore[no-untyped-def]
-    study, participant = find_participant(session, slug=slug, token=token)
-    assignment = find_assignment(session, participant, assignment_id)
-    plan = session.get(Plan, assignment.plan_id)
-    assert plan is not None
+def _plan_target(session: Session, *, slug: str, token: str | None, assignment_id: int,
+                 plan_key: str) -> tuple[Study, Participant, Assignment, PlanFacts]:
+    """Study, participant and assignment of a plan form, read inside the write transaction (so
+    the write needs not read them again), and the plan the form must be for."""
+    study, participant, assignment = find_plan_target(session, slug=slug, token=token, assignment_id=assignment_id)
+    plan = plan_facts(session, assignment.plan_id)
     if plan_key != plan.key:
         raise InvalidInput(f"This form is for plan {plan_key[:200]!r}, not for the plan at this address; "
                            "reload the page.")
@@ -107,41 +111,45 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
                step: int, labels: Mapping[str, str], now: datetime, idle_minutes: int) -> Redirect:
     """The animation showed `step`. Without JavaScript this is the "show next step" button of
     the plan form, so the labels ticked so far are saved in the same transaction."""
-    study, participant, assignment, plan = _plan_target(session, slug=slug, token=token,
-                                                        assignment_id=assignment_id, plan_key=plan_key)
-    parsed = flow.parse_plan_labels(labels, len(plan.steps))
 
-    def work(s: Session) -> None:
+    def work(s: Session) -> Redirect:
+        study, participant, assignment, plan = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
+                                                            plan_key=plan_key)
+        parsed = flow.parse_plan_labels(labels, len(plan.steps))
         flow.record_shown(s, participant=participant, assignment=assignment, step=step, now=now,
-                          idle_minutes=idle_minutes)
+                          idle_minutes=idle_minutes, fresh=True)
         for labelled_step, value in sorted(parsed.items()):
             flow.record_label(s, participant=participant, assignment=assignment, step=labelled_step, value=value,
-                              now=now, idle_minutes=idle_minutes)
+                              now=now, idle_minutes=idle_minutes, fresh=True)
+        return Redirect(f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
 
-    run_write(session, work)
-    return Redirect(f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
+    return run_write(session, work)
 
 
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
-    study, participant, assignment, _ = _plan_target(session, slug=slug, token=token,
-                                                     assignment_id=assignment_id, plan_key=plan_key)
-    label = run_write(session, lambda s: flow.record_label(
-        s, participant=participant, assignment=assignment, step=step, value=value, now=now,
-        idle_minutes=idle_minutes))
-    return LabelStored(step=step, value=label.value,
-                       next_url=f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
+    def work(s: Session) -> LabelStored:
+        study, participant, assignment, _ = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
+                                                         plan_key=plan_key)
+        label = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,
+                                  now=now, idle_minutes=idle_minutes, fresh=True)
+        return LabelStored(step=step, value=label.value,
+                           next_url=f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
+
+    return run_write(session, work)
 
 
 def submit_plan(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                 labels: Mapping[str, str], now: datetime, idle_minutes: int) -> Redirect:
-    study, participant, assignment, plan = _plan_target(session, slug=slug, token=token,
-                                                        assignment_id=assignment_id, plan_key=plan_key)
-    parsed = flow.parse_plan_labels(labels, len(plan.steps))
-    run_write(session, lambda s: flow.submit_plan(s, participant=participant, assignment=assignment,
-                                                  labels=parsed, now=now, idle_minutes=idle_minutes))
-    session.refresh(participant)
-    return Redirect(current_url(session, study, participant))
+    def work(s: Session) -> Redirect:
+        study, participant, assignment, plan = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
+                                                            plan_key=plan_key)
+        parsed = flow.parse_plan_labels(labels, len(plan.steps))
+        flow.submit_plan(s, participant=participant, assignment=assignment, labels=parsed, now=now,
+                         idle_minutes=idle_minutes, fresh=True)
+        return Redirect(current_url(s, study, participant))
+
+    return run_write(session, work)
 
 
 def submit_questionnaire(session: Session, *, slug: str, token: str | None, fields: Mapping[str, str],

@@ -10,17 +10,19 @@ whose cookie is not a participant of this study gets `NoSession`, someone else's
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from datetime import datetime
 from functools import lru_cache
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import and_, select
 from sqlalchemy.orm import Session
 
 from app.config import project_root
 from app.errors import Forbidden, NoSession, NotFound
 from app.models import Assignment, Label, Participant, Plan, StepShown, Study, StudyVersion
 from app.services import offer
+from app.services.facts import VersionFacts, cached, version_facts
 from app.services.offer import StudyOffer
 from app.services.phase import phase_view
 from app.services.views import (
@@ -238,46 +240,91 @@ def _known_renderer(name: str) -> str:
     return name if known else "generic"
 
 
+@dataclass(frozen=True)
+class _PlanContent:
+    """What a plan's page shows that depends only on the plan and its version (both immutable):
+    worded once per process, not on every visit."""
+
+    key: str
+    actions: tuple[tuple[str, str, tuple[str, ...], tuple[str, ...]], ...]  # action, words, added, deleted
+    initial_words: tuple[str, ...]
+    static_words: tuple[str, ...]
+    goal_words: tuple[str, ...]
+    player: dict[str, Any]
+
+
+def _plan_content(session: Session, plan_id: int, version: VersionFacts) -> _PlanContent:
+    def load() -> _PlanContent:
+        plan = session.get(Plan, plan_id)
+        assert plan is not None  # a foreign key
+        words = version.phrasebook
+        frames = plan.animation["steps"]
+        # Facts no action changes (the road map) go in a folded list; older imports lack "fluents".
+        fluents = set(plan.animation.get("fluents") or {_predicate(a) for a in plan.animation["initial"]})
+        return _PlanContent(
+            key=plan.key,
+            actions=tuple((frame["action"], describe_action(frame["action"]),
+                           tuple(describe_atom(a, words) for a in frame["added"]),
+                           tuple(describe_atom(a, words) for a in frame["deleted"])) for frame in frames),
+            initial_words=tuple(describe_atom(a, words) for a in sorted(
+                (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(words))),
+            static_words=tuple(describe_atom(a, words) for a in plan.animation["initial"]
+                               if _predicate(a) not in fluents),
+            goal_words=tuple(describe_atom(a, words) for a in plan.animation["goal"]),
+            player={"renderer": renderer_name(version.settings), "initial": plan.animation["initial"],
+                    "goal": plan.animation["goal"], "objects": plan.animation.get("objects", {}), "steps": frames,
+                    "plan": plan.key},
+        )
+
+    return cached(session, ("plan page", plan_id, version.id), load)
+
+
+def find_plan_target(session: Session, *, slug: str, token: str | None,
+                     assignment_id: int) -> tuple[Study, Participant, Assignment]:
+    """The study, the participant whose cookie is `token` and their assignment `assignment_id`,
+    in one query; the long way (`find_participant`, `find_assignment`) only to say what is wrong."""
+    row = session.execute(
+        select(Study, Participant, Assignment)
+        .join(Participant, Participant.study_id == Study.id)
+        .join(Assignment, Assignment.participant_id == Participant.id)
+        .where(Study.slug == slug, Participant.session_token == token, Assignment.id == assignment_id)
+        .execution_options(populate_existing=True)
+    ).first() if valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID else None
+    if row is not None:
+        return row[0], row[1], row[2]
+    study, participant = find_participant(session, slug=slug, token=token)
+    return study, participant, find_assignment(session, participant, assignment_id)
+
+
 def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: int,
               focus_step: int | None) -> PlanPage | Redirect:
     """The plan page, or a redirect to where the participant really is (a plan already
     submitted or given to someone else, a later stage)."""
-    study, participant = find_participant(session, slug=slug, token=token)
-    assignment = find_assignment(session, participant, assignment_id)
+    study, participant, assignment = find_plan_target(session, slug=slug, token=token, assignment_id=assignment_id)
     if assignment.status != "active" or participant.stage != "labelling":
         return Redirect(current_url(session, study, participant))
-    plan = session.get(Plan, assignment.plan_id)
-    assert plan is not None
-    version = _version(session, participant)
-    renderer = renderer_name(version.settings)
-    words = phrasebook_of(version)
-    shown = set(session.scalars(select(StepShown.step).where(StepShown.assignment_id == assignment.id)))
-    labels = dict(session.execute(select(Label.step, Label.value).where(Label.assignment_id == assignment.id)).all())
+    version = version_facts(session, participant.study_version_id)
+    content = _plan_content(session, assignment.plan_id, version)
+    # Labels exist only for shown steps: one query for both.
+    seen = session.execute(
+        select(StepShown.step, Label.value).select_from(StepShown)
+        .outerjoin(Label, and_(Label.assignment_id == StepShown.assignment_id, Label.step == StepShown.step))
+        .where(StepShown.assignment_id == assignment.id)
+    ).all()
+    shown = {step for step, _ in seen}
+    labels = {step: value for step, value in seen if value is not None}
     done, positions = progress(session, participant)
-    frames = plan.animation["steps"]
-    # Facts no action changes (the road map) go in a folded list; older imports lack "fluents".
-    fluents = set(plan.animation.get("fluents") or {_predicate(a) for a in plan.animation["initial"]})
-    rows = tuple(PlanRow(
-        step=k, action=frame["action"], words=describe_action(frame["action"]), shown=k in shown,
-        label=labels.get(k), added=tuple(describe_atom(a, words) for a in frame["added"]),
-        deleted=tuple(describe_atom(a, words) for a in frame["deleted"]),
-    ) for k, frame in enumerate(frames, start=1))
+    rows = tuple(PlanRow(step=k, action=action, words=words, shown=k in shown, label=labels.get(k),
+                         added=added, deleted=deleted)
+                 for k, (action, words, added, deleted) in enumerate(content.actions, start=1))
     base = f"/s/{study.slug}/plans/{assignment.id}"
     return PlanPage(
-        study=study_view(study), version=version_view(version), participant=participant_view(study, participant),
-        assignment_id=assignment.id, plan_key=plan.key, rows=rows, renderer=renderer,
+        study=study_view(study), version=version.view, participant=participant_view(study, participant),
+        assignment_id=assignment.id, plan_key=content.key, rows=rows, renderer=content.player["renderer"],
         next_unshown=next((r.step for r in rows if not r.shown), None), progress=done,
         position=positions.index(assignment.position) + 1 if assignment.position in positions else None,
-        focus_step=focus_step,
-        initial_words=tuple(describe_atom(a, words) for a in sorted(
-            (a for a in plan.animation["initial"] if _predicate(a) in fluents), key=phrase_order(words))),
-        static_words=tuple(describe_atom(a, words) for a in plan.animation["initial"]
-                           if _predicate(a) not in fluents),
-        goal_words=tuple(describe_atom(a, words) for a in plan.animation["goal"]),
-        player={
-            "renderer": renderer, "initial": plan.animation["initial"], "goal": plan.animation["goal"],
-            "objects": plan.animation.get("objects", {}), "steps": frames,
-            "shown": sorted(shown), "labels": {str(k): v for k, v in labels.items()},
-            "urls": {"shown": f"{base}/shown", "label": f"{base}/labels"}, "plan": plan.key,
-        },
+        focus_step=focus_step, initial_words=content.initial_words, static_words=content.static_words,
+        goal_words=content.goal_words,
+        player={**content.player, "shown": sorted(shown), "labels": {str(k): v for k, v in labels.items()},
+                "urls": {"shown": f"{base}/shown", "label": f"{base}/labels"}},
     )

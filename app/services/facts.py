@@ -1,0 +1,86 @@
+"""What never changes once imported, read from the database once per engine: a study version's
+settings and texts, a plan's key, steps and the words its page shows.
+
+Study versions and plans are written by the importer and never updated or deleted (new content
+is a new version), so a participant's request need not load them again: the plan page otherwise
+loaded the plan's animation and the version's texts (kilobytes of JSON and PDDL) and worded every
+atom on each visit, and every label re-read the version's settings. The cache belongs to the
+engine (a test's fresh database gets a fresh engine, so it never sees another database's rows).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+from weakref import WeakKeyDictionary
+
+from sqlalchemy import Engine, select
+from sqlalchemy.orm import Session
+
+from app.models import Plan, StudyVersion
+from app.services.views import VersionView
+
+T = TypeVar("T")
+
+_CACHES: WeakKeyDictionary[Engine, dict[Hashable, Any]] = WeakKeyDictionary()
+_GUARD = threading.Lock()
+
+
+def cached(session: Session, key: Hashable, compute: Callable[[], T]) -> T:
+    """`compute()`, once per engine of `session` and `key` (two threads may both compute it the
+    first time; both get equal values)."""
+    bind = session.get_bind()
+    engine = bind if isinstance(bind, Engine) else bind.engine
+    with _GUARD:
+        cache = _CACHES.setdefault(engine, {})
+        if key in cache:
+            return cache[key]  # type: ignore[no-any-return]
+    value = compute()
+    with _GUARD:
+        return cache.setdefault(key, value)  # type: ignore[no-any-return]
+
+
+@dataclass(frozen=True)
+class VersionFacts:
+    """A study version as the participant's requests use it."""
+
+    id: int
+    settings: dict[str, Any]
+    questionnaire: tuple[Any, ...]
+    view: VersionView
+    phrasebook: dict[str, str]
+
+
+def version_facts(session: Session, version_id: int) -> VersionFacts:
+    def load() -> VersionFacts:
+        from app.services.participant_pages import version_view
+        from app.services.wording import phrasebook_of
+
+        version = session.get(StudyVersion, version_id)
+        assert version is not None  # a foreign key
+        return VersionFacts(id=version.id, settings=dict(version.settings),
+                            questionnaire=tuple(version.questionnaire), view=version_view(version),
+                            phrasebook=phrasebook_of(version))
+
+    return cached(session, ("version", version_id), load)
+
+
+@dataclass(frozen=True)
+class PlanFacts:
+    """A plan's identity and steps (what every write checks against)."""
+
+    id: int
+    key: str
+    steps: tuple[str, ...]
+
+
+def plan_facts(session: Session, plan_id: int) -> PlanFacts:
+    def load() -> PlanFacts:
+        row = session.execute(select(Plan.key, Plan.steps).where(Plan.id == plan_id)).first()
+        assert row is not None  # a foreign key
+        return PlanFacts(id=plan_id, key=row[0], steps=tuple(row[1]))
+
+    return cached(session, ("plan", plan_id), load)
+
