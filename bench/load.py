@@ -31,6 +31,7 @@ import re
 import shutil
 import signal
 import socket
+import ssl
 import subprocess
 import sys
 import tempfile
@@ -49,6 +50,10 @@ CSRF = re.compile(r'name="csrf" value="([^"]+)"')
 PLAN_KEY = re.compile(r'name="plan" value="([^"]+)"')
 STEP = re.compile(r'class="step[ "]')
 QUESTION = re.compile(r'name="(q-[^"]+)" value="([^"]+)"')
+# One TLS context for every client: httpx builds (and loads the CA bundle into) a new one per
+# client otherwise, about 30 ms of the client's CPU each, so 200 arrivals "at once" cost the
+# client 6 s before its first request and every latency measured meanwhile included that wait.
+TLS = ssl.create_default_context()
 
 
 # --- measurements --------------------------------------------------------------------------------
@@ -86,7 +91,7 @@ def percentile(values: list[float], q: float) -> float:
 
 class Participant:
     def __init__(self, base: str, slug: str, pid: str, stats: Stats, think: tuple[float, float]) -> None:
-        self.client = httpx.AsyncClient(base_url=base, timeout=120, follow_redirects=False,
+        self.client = httpx.AsyncClient(base_url=base, timeout=120, follow_redirects=False, verify=TLS,
                                         limits=httpx.Limits(max_connections=1))
         self.slug, self.pid, self.stats, self.think = slug, pid, stats, think
 
@@ -221,6 +226,7 @@ class Server:
                 [str(BIN / "explicable"), "serve", "--port", str(self.port), "--workers", str(self.workers),
                  "--no-access-log"], env=self.env, cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
                 start_new_session=True)
+        SERVER_PID[:] = [self.process.pid]
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             try:
@@ -246,11 +252,44 @@ class Server:
                 self.kill()
 
 
+def cpu_seconds() -> dict[str, float]:
+    """CPU time used so far by the server (its process group: every worker), by PostgreSQL's
+    processes, and by this client: where a run's time goes on a machine they share."""
+    tick = os.sysconf("SC_CLK_TCK")
+    totals = {"server": 0.0, "postgres": 0.0}
+    group = os.getpgid(SERVER_PID[0]) if SERVER_PID else None
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            raw = (entry / "stat").read_text()
+        except OSError:
+            continue
+        name = raw[raw.index("(") + 1:raw.rindex(")")]
+        fields = raw[raw.rindex(")") + 2:].split()
+        used = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+        if group is not None and int(fields[2]) == group:
+            totals["server"] += used
+        elif name.startswith("postgres"):
+            totals["postgres"] += used
+    totals["client"] = time.process_time()
+    return totals
+
+
+SERVER_PID: list[int] = []
+
+
+def cpu_line(what: str, before: dict[str, float], after: dict[str, float], requests: int) -> str:
+    per = {key: (after[key] - before[key]) * 1000 / max(1, requests) for key in after}
+    return (f"  CPU per request, {what}: server {per['server']:.2f} ms, client {per['client']:.2f} ms, "
+            f"postgres {per['postgres']:.2f} ms")
+
+
 # --- phases ---------------------------------------------------------------------------------------
 
 
 async def probe_health(base: str, stop: asyncio.Event, samples: list[float], failures: Counter[str]) -> None:
-    async with httpx.AsyncClient(base_url=base, timeout=30) as client:
+    async with httpx.AsyncClient(base_url=base, timeout=30, verify=TLS) as client:
         while not stop.is_set():
             started = time.perf_counter()
             try:
@@ -299,7 +338,8 @@ async def health_phase(base: str, concurrency: int, per_client: int) -> tuple[fl
     errors: Counter[str] = Counter()
 
     async def hammer() -> None:
-        async with httpx.AsyncClient(base_url=base, timeout=60, limits=httpx.Limits(max_connections=1)) as client:
+        async with httpx.AsyncClient(base_url=base, timeout=60, verify=TLS,
+                                     limits=httpx.Limits(max_connections=1)) as client:
             for _ in range(per_client):
                 started = time.perf_counter()
                 r = await client.get("/healthz")
@@ -424,10 +464,13 @@ def main() -> int:
               f"({plans} training plans, k={k})", flush=True)
         try:
             stats = Stats()
+            cpu_start = cpu_seconds()
             elapsed, probe, probe_failures = asyncio.run(flow_phase(
                 base, "car", args.participants, args.spread, args.think, stats, server, args.kill_at))
+            cpu_flow = cpu_seconds()
             health_elapsed, health, health_errors = asyncio.run(
                 health_phase(base, args.participants, args.health_requests))
+            cpu_health = cpu_seconds()
         finally:
             server.stop()
         flow_rps = stats.requests / elapsed
@@ -436,6 +479,9 @@ def main() -> int:
               f"{stats.finished} finished, {stats.no_places} found no places")
         print(f"  /healthz baseline ({args.participants} clients at once): {len(health)} requests in "
               f"{health_elapsed:.1f} s = {health_rps:.0f} req/s; flow/healthz = {flow_rps / health_rps:.2f}")
+        if args.kill_at is None:  # a restarted server's CPU is not counted from the start
+            print(cpu_line("flow", cpu_start, cpu_flow, stats.requests))
+        print(cpu_line("/healthz", cpu_flow, cpu_health, len(health)))
         print(summary_line("study link", stats.latencies["link"]))
         print(summary_line("label POST", stats.latencies["label"]))
         print(summary_line("submit", stats.latencies["submit"]))
