@@ -108,16 +108,46 @@ def _template(answered: bool) -> Path:
     return folder / "template.db"
 
 
-def car_database(database_url: str, *, answered: bool) -> Any:
-    """Fill the (migrated, empty) SQLite database at `database_url` with a copy of the template
-    above; the car package (one plan per participant) it holds."""
-    if not database_url.startswith("sqlite:///"):
-        import pytest
+@lru_cache(maxsize=2)
+def _template_rows(answered: bool) -> tuple[tuple[Any, list[dict[str, Any]]], ...]:
+    """Every table's rows of the template, parents before children, as SQLAlchemy reads them
+    (so each database gets them in its own types): read once per session."""
+    from sqlalchemy import create_engine
 
-        pytest.skip("the console's template database is copied file to file: SQLite only")
-    target = database_url.removeprefix("sqlite:///")
-    with sqlite3.connect(_template(answered)) as source, sqlite3.connect(target) as destination:
-        source.backup(destination)
+    from app.models import Base
+
+    engine = create_engine(f"sqlite:///{_template(answered)}")
+    try:
+        with engine.connect() as conn:
+            return tuple((table, [dict(row._mapping) for row in conn.execute(table.select())])
+                         for table in Base.metadata.sorted_tables)
+    finally:
+        engine.dispose()
+
+
+def car_database(database_url: str, *, answered: bool) -> Any:
+    """Fill the (migrated, empty) database at `database_url` with a copy of the template above;
+    the car package (one plan per participant) it holds. SQLite gets the file copied; any other
+    database the template's rows (inserted in one transaction, then its id sequences moved past
+    them, so the test's own inserts get fresh ids)."""
+    if database_url.startswith("sqlite:///"):
+        target = database_url.removeprefix("sqlite:///")
+        with sqlite3.connect(_template(answered)) as source, sqlite3.connect(target) as destination:
+            source.backup(destination)
+        return _car_loaded(1)
+    from sqlalchemy import create_engine, text
+
+    engine = create_engine(database_url)
+    try:
+        with engine.begin() as conn:
+            for table, rows in _template_rows(answered):
+                if rows:
+                    conn.execute(table.insert(), rows)
+                    if "id" in table.c:
+                        conn.execute(text(f"SELECT setval(pg_get_serial_sequence('{table.name}', 'id'), "
+                                          f"(SELECT max(id) FROM {table.name}))"))
+    finally:
+        engine.dispose()
     return _car_loaded(1)
 
 
