@@ -111,7 +111,8 @@ def test_idle_participants_give_places_back_and_no_places_rechecks(settings: Set
     page = late.follow(late.start())
     assert page.url.path == "/s/tiny/full"
     assert "Nothing was recorded" not in page.text and "consent is recorded" in page.text
-    assert 'http-equiv="refresh"' in page.text
+    # It checks again by itself (a script, not a timed reload, which WCAG forbids) and on a link.
+    assert "js/recheck.js" in page.text and 'href="/s/tiny/full"' in page.text
     assert client.get("/s/tiny/full").status_code == 200  # still full: the squatters' leases run
     newcomer = TestClient(app, follow_redirects=False).get("/s/tiny")
     assert newcomer.status_code == 410 and "No places left" in newcomer.text

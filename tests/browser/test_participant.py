@@ -215,3 +215,30 @@ def test_pages_run_under_the_content_security_policy(server: LocalServer, browse
     assert page.locator("#resume-code").inner_text()
     page.goto(f"{server.url}/s/car/resume")
     assert refused == []
+
+
+def test_the_resume_pages_let_the_owner_of_a_pid_in_and_pass_the_audit(server: LocalServer,  # type: ignore[no-untyped-def]
+                                                                      playwright_driver) -> None:
+    """Someone with the same PROLIFIC_PID on another device is asked for the resume code (that
+    page and the plain "continue with a code" page pass the audit); the code lets them go on
+    where they were."""
+    with open_browser(playwright_driver) as first, open_browser(playwright_driver) as second:
+        own = first.new_page()
+        own.goto(f"{server.url}/s/car?PROLIFIC_PID=two-devices")
+        own.get_by_role("button", name="I consent, continue").click()
+        own.wait_for_url(re.compile(r"/instructions$"))
+        code = own.locator("#resume-code").inner_text().strip()
+
+        other = second.new_page()
+        other.goto(f"{server.url}/s/car/resume")
+        assert other.get_by_role("heading", level=1).inner_text() == "Continue with your resume code"
+        audit(other, "the resume page")
+        other.goto(f"{server.url}/s/car?PROLIFIC_PID=two-devices")
+        other.get_by_role("button", name="I consent, continue").click()
+        assert "already started with this Prolific ID" in other.inner_text("main")
+        assert other.locator("#resume-code").count() == 0  # a PID alone shows nobody's code
+        audit(other, "the resume page after consenting with a PID that has a participant")
+        other.get_by_label("Resume code").fill(code)
+        other.get_by_role("button", name="Continue").click()
+        other.wait_for_url(re.compile(r"/instructions$"))
+        assert other.locator("#resume-code").inner_text().strip() == code
