@@ -200,8 +200,23 @@ def _rules(session: Session, participant: Participant, idle_minutes: int | None)
                               idle_minutes=idle_minutes)
 
 
+# A lease is renewed only when that moves it by more than this: a participant labelling fast
+# makes several requests a second, and rewriting the same rows for each cost a write per
+# request; they keep their plans at least `lease - RENEW_SLACK` after their last request.
+RENEW_SLACK = timedelta(minutes=1)
+
+
+@dataclass(frozen=True)
+class Held:
+    """One of a participant's assignments, as `refresh_leases` read it (no ORM object)."""
+
+    id: int
+    position: int
+    status: str
+
+
 def refresh_leases(session: Session, *, participant: Participant, now: datetime,
-                   idle_minutes: int | None = None) -> list[Assignment]:
+                   idle_minutes: int | None = None) -> list[Held]:
     """Renew the participant's leases, and give a replacement plan for each position whose
     assignment lapsed (its lease expired and the slot went to someone else), if one is free.
 
@@ -210,21 +225,25 @@ def refresh_leases(session: Session, *, participant: Participant, now: datetime,
     if participant.stage != "labelling":
         return []
     rules = _rules(session, participant, idle_minutes)
+    lease = timedelta(minutes=rules.lease_minutes)
     active = select(Assignment.id).where(Assignment.participant_id == participant.id, Assignment.status == "active")
     session.execute(
         update(PlanSlot)
-        .where(PlanSlot.assignment_id.in_(active.scalar_subquery()), PlanSlot.completed_at.is_(None))
-        .values(lease_expires_at=now + timedelta(minutes=rules.lease_minutes))
+        .where(PlanSlot.assignment_id.in_(active.scalar_subquery()), PlanSlot.completed_at.is_(None),
+               or_(PlanSlot.lease_expires_at.is_(None), PlanSlot.lease_expires_at < now + lease - min(RENEW_SLACK, lease / 2)))
+        .values(lease_expires_at=now + lease)
         .execution_options(synchronize_session=False)
     )
-    assignments = assignments_of(session, participant)
-    covered = {a.position for a in assignments if a.status != "lapsed"}
-    uncovered = sorted({a.position for a in assignments} - covered)
+    held = [Held(*row) for row in session.execute(
+        select(Assignment.id, Assignment.position, Assignment.status).where(Assignment.participant_id == participant.id))]
+    covered = {a.position for a in held if a.status != "lapsed"}
+    uncovered = sorted({a.position for a in held} - covered)
     if not uncovered:
-        return assignments
+        return held
     _serialize_study(session, participant.study_id)
-    rng = random.Random(participant.seed * 1_000_003 + len(assignments))
-    return assignments + _claim_plans(session, participant, rules, now, uncovered, rng)
+    rng = random.Random(participant.seed * 1_000_003 + len(held))
+    claimed = _claim_plans(session, participant, rules, now, uncovered, rng)
+    return held + [Held(a.id, a.position, a.status) for a in claimed]
 
 
 def assignments_of(session: Session, participant: Participant) -> list[Assignment]:

@@ -17,6 +17,7 @@ from datetime import datetime
 from sqlalchemy import and_, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
+from sqlalchemy.orm.attributes import set_committed_value
 
 from app.db import RetryTransaction
 from app.errors import Conflict, InvalidInput, StudyUnavailable
@@ -114,7 +115,7 @@ def start(session: Session, *, participant: Participant, now: datetime, idle_min
 
 
 def touch(session: Session, *, participant: Participant, now: datetime, idle_minutes: int | None = None,
-          fresh: bool = False) -> list[Assignment]:
+          fresh: bool = False) -> list[pool.Held]:
     """Renew the leases of a participant who is active (showed a step, labelled, submitted), and
     claim a replacement for any plan that lapsed meanwhile; their assignments as they are now.
     `fresh`: the participant was read in this transaction already (no need to read it again)."""
@@ -128,8 +129,11 @@ def touch(session: Session, *, participant: Participant, now: datetime, idle_min
 def _writable(session: Session, participant: Participant, assignment: Assignment, now: datetime,
               idle_minutes: int | None, fresh: bool = False) -> Assignment:
     """Renew leases, then look at the assignment as the renewal left it: was it lapsed meanwhile?"""
-    assignments = touch(session, participant=participant, now=now, idle_minutes=idle_minutes, fresh=fresh)
-    if assignment not in assignments:  # not labelling any more: read it as it is
+    held = {a.id: a.status for a in touch(session, participant=participant, now=now, idle_minutes=idle_minutes,
+                                          fresh=fresh)}
+    if assignment.id in held:  # as read after the renewal
+        set_committed_value(assignment, "status", held[assignment.id])
+    else:  # not labelling any more: read it as it is
         session.refresh(assignment)
     if assignment.status == "lapsed":
         raise Conflict(
@@ -318,7 +322,7 @@ def needs_questionnaire(participant: Participant, version: StudyVersion | facts.
 
 
 def _advance_if_done(session: Session, participant: Participant, now: datetime,
-                     assignments: list[Assignment] | None = None) -> None:
+                     assignments: list[pool.Held] | list[Assignment] | None = None) -> None:
     """After the last plan: on to the questionnaire (training phase) or to completion.
     `assignments`: the participant's, as read in this transaction (else they are read here)."""
     if participant.stage != "labelling":

@@ -28,7 +28,8 @@ from app.main import create_app
 
 @contextmanager
 def database_locked(settings: Settings) -> Iterator[None]:
-    """Another client holds the write lock (SQLite) or every plan slot row (PostgreSQL)."""
+    """Another client holds the write lock (SQLite) or every plan slot, assignment and study row
+    (PostgreSQL: a label's insert waits for its assignment row, a claim for the study's)."""
     engine = make_engine(settings, pool_size=1)
     conn = engine.connect().execution_options(**{WRITE_OPTION: True})
     try:
@@ -37,6 +38,7 @@ def database_locked(settings: Settings) -> Iterator[None]:
             conn.exec_driver_sql("SELECT 1")
         else:
             conn.execute(text("SELECT id FROM plan_slots FOR UPDATE"))
+            conn.execute(text("SELECT id FROM assignments FOR UPDATE"))
             conn.execute(text("SELECT id FROM studies FOR UPDATE"))
         yield
     finally:
