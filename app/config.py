@@ -58,7 +58,10 @@ class Settings(BaseSettings):
     # exactly this many connections (one per thread), so no request ever waits for the pool.
     # Few: their work is mostly Python (SQLAlchemy) under the GIL, so more threads add no
     # throughput and slow the event loop that serves /healthz and parses every request.
-    db_threads: int = Field(default=4, ge=1, le=200)
+    # 0 (the default) means 4 on SQLite (writers take turns anyway) and 8 on PostgreSQL, where
+    # a thread spends much of a request waiting for the server's answers and for commits, so
+    # more threads keep the CPU busy (measured with bench/load.py, see the README).
+    db_threads: int = Field(default=0, ge=0, le=200)
     # A request that waited this long for a free database thread gets 503 + Retry-After (the
     # waiting is first come, first served; the old behaviour was a 30 s pool timeout, then 500).
     db_queue_timeout_seconds: float = Field(default=10.0, gt=0, le=60)
@@ -84,6 +87,8 @@ class Settings(BaseSettings):
     def _defaults_and_secrets(self) -> Settings:
         if not self.database_url:
             self.database_url = f"sqlite:///{(DEFAULT_DATA_DIR / 'explicable.db').as_posix()}"
+        if not self.db_threads:
+            self.db_threads = 4 if self.is_sqlite else 8
         if self.environment == "production" and self.secret_key == DEVELOPMENT_SECRET:
             raise ValueError(
                 "SECRET_KEY is the development default; set SECRET_KEY to a long random value "
