@@ -90,13 +90,12 @@ async def approve_model(slug: Slug, number: Annotated[int, Path(ge=1, le=1_000_0
 async def generate(request: Request, slug: Slug, user: AdminFormDep, db: DatabaseDep,
                    settings: SettingsDep) -> Response:
     form = await read_form(request)
-    margin = optional_whole_number(form.get("margin"), "margin")
-    time_limit = optional_decimal(form.get("time_limit"), "time_limit", low=0.1, high=86_400)
     job = await db.run(loop_pages.start_generation, settings=settings, slug=slug,
-                       margin=loop_pages.DEFAULT_MARGIN if margin is None else margin,
+                       margin=optional_whole_number(form.get("margin"), "margin"),
                        max_cost=optional_whole_number(form.get("max_cost"), "max_cost"),
                        tolerance=optional_decimal(form.get("tolerance"), "tolerance", low=0, high=1),
-                       time_limit=60.0 if time_limit is None else time_limit, started_by=user.email)
+                       time_limit=optional_decimal(form.get("time_limit"), "time_limit", low=0.1, high=86_400),
+                       started_by=user.email)
     return _see_other(f"/admin/jobs/{job.id}")
 
 
@@ -116,19 +115,18 @@ async def pilot(request: Request, slug: Slug, user: AdminFormDep, db: DatabaseDe
     form = await read_form(request)
     sweep_text = form.get("sweep", "").replace(" ", "")
     sweep = [whole_number(n, "sweep") for n in sweep_text.split(",")] if sweep_text else None
-    participants = optional_whole_number(form.get("participants"), "participants")
-    test_participants = optional_whole_number(form.get("test_participants"), "test_participants")
-    noise = optional_decimal(form.get("noise"), "noise", low=0, high=1)
-    seconds = optional_decimal(form.get("search_seconds"), "search_seconds", low=0.1, high=3600)
     algorithm = choice(form.get("algorithm", "best"), "algorithm", ("best", *loop_pages.ALGORITHMS))
-    job = await db.run(loop_pages.start_pilot, settings=settings, slug=slug,
-                       participants=20 if participants is None else participants,
-                       test_participants=10 if test_participants is None else test_participants,
-                       noise=0.1 if noise is None else noise,
-                       seed=optional_whole_number(form.get("seed"), "seed") or 0,
-                       search_seconds=20.0 if seconds is None else seconds, sweep=sweep,
-                       seeds=optional_whole_number(form.get("seeds"), "seeds") or 1,
-                       algorithm=None if algorithm == "best" else algorithm, started_by=user.email)
+    given = {
+        "participants": optional_whole_number(form.get("participants"), "participants"),
+        "test_participants": optional_whole_number(form.get("test_participants"), "test_participants"),
+        "noise": optional_decimal(form.get("noise"), "noise", low=0, high=1),
+        "seed": optional_whole_number(form.get("seed"), "seed"),
+        "search_seconds": optional_decimal(form.get("search_seconds"), "search_seconds", low=0.1, high=3600),
+        "seeds": optional_whole_number(form.get("seeds"), "seeds"),
+    }
+    job = await db.run(loop_pages.start_pilot, settings=settings, slug=slug, sweep=sweep,
+                       algorithm=None if algorithm == "best" else algorithm, started_by=user.email,
+                       options={k: v for k, v in given.items() if v is not None})
     return _see_other(f"/admin/jobs/{job.id}")
 
 

@@ -25,7 +25,7 @@ from app.services.model_versions import ModelVersionView, approve_model, approve
 from app.services.results import FIGURES as RESULT_FIGURES
 from app.services.results import ResultsReport, study_results
 from app.services.study_package import latest_version
-from planner.generate import DEFAULT_MARGIN, DEFAULT_TOLERANCE, ProblemGeneration, ScoredPlan
+from planner.generate import DEFAULT_MARGIN, DEFAULT_TOLERANCE, GenerateSettings, ProblemGeneration, ScoredPlan
 from planner.learning import ALGORITHMS
 
 JOB_FIGURES = {"retrain": ("predicted.svg",), "generate": ("curve.svg",), "pilot": ("power.svg",)}
@@ -89,7 +89,8 @@ def loop_page(session: Session, *, slug: str) -> LoopPage:
         approved_model=None if approved is None else approved.number, jobs=tuple(jobs),
         generations=tuple(j for j in jobs if j.kind == generation.KIND and j.status == "succeeded"),
         publication=None if publication is None else _summary(publication), test_assignments=taken,
-        margin=DEFAULT_MARGIN, tolerance=float(settings.get("tolerance", DEFAULT_TOLERANCE)), time_limit=60.0)
+        margin=DEFAULT_MARGIN, tolerance=float(settings.get("tolerance", DEFAULT_TOLERANCE)),
+        time_limit=float(GenerateSettings().time_limit or 60.0))
 
 
 def study_jobs(session: Session, *, slug: str) -> tuple[JobView, ...]:
@@ -107,20 +108,21 @@ def start_retrain(session: Session, *, settings: Settings, slug: str, algorithm:
     return start_job(session, settings, kind=retraining.KIND, parameters=params, started_by=started_by)
 
 
-def start_pilot(session: Session, *, settings: Settings, slug: str, participants: int, test_participants: int,
-                noise: float, seed: int, search_seconds: float, sweep: list[int] | None, seeds: int,
-                algorithm: str | None, started_by: str) -> JobView:
+def start_pilot(session: Session, *, settings: Settings, slug: str, sweep: list[int] | None,
+                algorithm: str | None, started_by: str, options: dict[str, Any]) -> JobView:
+    """A pilot job; `options` holds the form's participants, test_participants, noise, seed,
+    search_seconds and seeds that were given (the others keep `pilot_jobs.parameters`' defaults)."""
     latest_version(session, slug)  # a missing study is a 404 before any job row
-    params = pilot_jobs.parameters(study=slug, participants=participants, test_participants=test_participants,
-                                   noise=noise, seed=seed, search_seconds=search_seconds, sweep=sweep, seeds=seeds,
-                                   algorithm=algorithm)
+    params = pilot_jobs.parameters(study=slug, sweep=sweep, algorithm=algorithm, **options)
     return start_job(session, settings, kind=pilot_jobs.KIND, parameters=params, started_by=started_by)
 
 
-def start_generation(session: Session, *, settings: Settings, slug: str, margin: int, max_cost: int | None,
-                     tolerance: float | None, time_limit: float, started_by: str) -> JobView:
-    params = generation.parameters(session, study=slug, margin=margin, max_cost=max_cost, tolerance=tolerance,
-                                   time_limit=time_limit)
+def start_generation(session: Session, *, settings: Settings, slug: str, margin: int | None, max_cost: int | None,
+                     tolerance: float | None, time_limit: float | None, started_by: str) -> JobView:
+    """A generation job; a field left empty keeps `generation.parameters`' default."""
+    given = {"margin": margin, "time_limit": time_limit}
+    params = generation.parameters(session, study=slug, max_cost=max_cost, tolerance=tolerance,
+                                   **{k: v for k, v in given.items() if v is not None})
     return start_job(session, settings, kind=generation.KIND, parameters=params, started_by=started_by)
 
 
