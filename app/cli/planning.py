@@ -9,6 +9,7 @@ time (or out of another resource). Planner modules are imported inside the comma
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -62,34 +63,55 @@ class _OutOfCommandTime(BaseException):
     """Raised by the SIGALRM backstop; a BaseException so that no `except Exception` swallows it."""
 
 
+class _Alarm:
+    """Whether the backstop fired (it may fire where its exception cannot travel up)."""
+
+    fired = False
+
+
 @contextmanager
-def _backstop(seconds: float) -> Iterator[None]:
+def _backstop(seconds: float) -> Iterator[_Alarm]:
     """Interrupt the block `_BACKSTOP_GRACE` s after `seconds`: grounding does not watch the
     clock (the search does, heuristic evaluations included), nor does numba compiling a kernel
     on a cold cache, and a time limit bounds the whole command. Only where SIGALRM can be used
     (the main thread of a POSIX process); only around work whose result the command drops when
-    interrupted (it then reports the timeout and exits)."""
+    interrupted (it then reports the timeout and exits).
+
+    The interruption can land inside a ctypes callback of numba's compiler (llvmlite), where
+    Python only reports it as "ignored" and the compiler then fails with an error of its own;
+    so the alarm records that it fired, and those reports are kept off stderr."""
+    alarm = _Alarm()
     if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
-        yield
+        yield alarm
         return
 
     def expire(signum: int, frame: Any) -> None:
+        alarm.fired = True
         raise _OutOfCommandTime
 
-    previous = signal.signal(signal.SIGALRM, expire)
+    def unraisable(report: Any) -> None:
+        if not isinstance(report.exc_value, _OutOfCommandTime):
+            previous_hook(report)
+
+    previous, previous_hook = signal.signal(signal.SIGALRM, expire), sys.unraisablehook
+    sys.unraisablehook = unraisable
     signal.setitimer(signal.ITIMER_REAL, seconds + _BACKSTOP_GRACE)
     try:
-        yield
+        yield alarm
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+        sys.unraisablehook = previous_hook
 
 
-def _backstop_fired(e: BaseException) -> bool:
-    """Whether `e` is the backstop's interruption. Inside a numba kernel's object-mode block
-    (the kernels read the clock there) the exception comes out as a SystemError caused by it."""
-    return isinstance(e, _OutOfCommandTime) or (isinstance(e, SystemError)
-                                                and isinstance(e.__cause__, _OutOfCommandTime))
+def _backstop_fired(e: BaseException, alarm: _Alarm | None) -> bool:
+    """Whether `e` comes of the backstop's interruption: the interruption itself, a SystemError
+    caused by it (inside a numba kernel's object-mode block, where the kernels read the clock),
+    or any failure after the alarm fired (numba's compiler, interrupted in a callback)."""
+    if isinstance(e, KeyboardInterrupt):
+        return False
+    return (isinstance(e, _OutOfCommandTime) or (alarm is not None and alarm.fired)
+            or (isinstance(e, SystemError) and isinstance(e.__cause__, _OutOfCommandTime)))
 
 
 def load_task(domain: Path, problem: Path) -> Task:
@@ -197,11 +219,12 @@ def plan_command(
         from planner.search import all_optimal_plans, optimal_plan
 
         plans = complete = expanded = plan = cost = None
+        alarm: _Alarm | None = None
         try:
             # The whole built-in phase runs under the backstop: grounding does not watch the
             # clock, and neither does numba compiling a kernel on its first call (when the
             # cache is cold: `make install` fills it, see planner/warmup.py).
-            with _backstop(max(0.0, time_limit - (time.perf_counter() - started))):
+            with _backstop(max(0.0, time_limit - (time.perf_counter() - started))) as alarm:
                 task = load_task(domain, problem)
                 left = max(0.0, time_limit - (time.perf_counter() - started))
                 if all_optimal:
@@ -215,8 +238,8 @@ def plan_command(
                                           max_memory_mb=max_memory, heuristic=heuristic.value)
                     status, plan, cost, expanded, stopped_by = (result.status, result.plan, result.cost,
                                                                 result.expanded, result.stopped_by)
-        except (_OutOfCommandTime, SystemError) as e:
-            if not _backstop_fired(e):
+        except BaseException as e:
+            if not _backstop_fired(e, alarm):
                 raise
             status, stopped_by = "timeout", "time_limit"
             plan = cost = expanded = None

@@ -127,7 +127,11 @@ def test_the_admin_runs_the_loop_from_the_dashboard(car_server: LocalServer, bro
     page.locator("#r2-table").wait_for()
     assert page.locator("#r2-table tbody tr").count() == 1
     assert page.locator("#r2-table tr[data-algorithm=decision_tree]").count() == 1
-    assert page.locator("#per-problem tbody tr").count() == 16  # every training problem has samples
+    # Every training problem has samples, except any the approved M_H cannot solve: with twelve
+    # people the car's undecided q7 can keep "always", which strands move-over-2 (left out, said so).
+    skipped = page.locator("#skipped-problems")
+    left_out = skipped.inner_text().count("move-over-2") if skipped.count() else 0
+    assert page.locator("#per-problem tbody tr").count() + left_out == 16
     figures_load(page)
     audit(page, f"the retraining job's page (job {retrain})")
     screenshot(page, "retraining-job.png")
