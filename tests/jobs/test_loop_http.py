@@ -48,7 +48,12 @@ def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) ->
         result = retrained["result"]
         assert result["human_version"] == 1
         assert retrained["status"] == "succeeded" and result["model_version"] == 1
-        assert result["samples"] == sum(len(o.labels) for o in trained)
+        # One sample per participant and plan, but for a problem the approved M_H cannot solve
+        # (the crowd can keep the undecided q7 "always", which strands move-over-2): left out.
+        problem_of = {p.id: p.problem for p in study.plans}
+        skipped = set(result["skipped_problems"])
+        assert skipped <= {"move-over-2"}, skipped
+        assert result["samples"] == sum(problem_of[key] not in skipped for o in trained for key in o.labels)
         assert {s["algorithm"] for s in result["scores"]} == {"decision_tree"}
         cli(env, "study", "approve-model", "car", "1")
 
