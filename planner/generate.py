@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.errors import PlannerError
+from planner.generation_defaults import DEFAULT_MARGIN, DEFAULT_TIME_LIMIT, DEFAULT_TOLERANCE
 from planner.grounding import ground_pair
 from planner.mapping import ActionMapping
 from planner.pddl.model import Domain, Problem
@@ -43,10 +44,6 @@ from planner.reconcile import (
 from planner.search import optimal_plan
 from planner.study_check import explicable_cost
 
-#: Default extra cost allowed above the explicable (or optimal) cost.
-DEFAULT_MARGIN = 2
-#: Scores within this of the best count as equally explicable; the cheaper plan wins.
-DEFAULT_TOLERANCE = 0.01
 #: Candidates kept per problem in the result (best first); the curve keeps every solution.
 DEFAULT_KEEP = 25
 #: At most this many points of the score-by-solution-number curve are kept (evenly thinned).
@@ -60,7 +57,7 @@ class GenerateSettings:
     margin: int = DEFAULT_MARGIN
     max_cost: int | None = None          # a bound given by hand (checked against the explicable cost)
     tolerance: float = DEFAULT_TOLERANCE
-    time_limit: float | None = 60.0      # seconds of search per problem
+    time_limit: float | None = DEFAULT_TIME_LIMIT   # seconds of search per problem; None: no limit
     max_nodes: int | None = 1_000_000
     max_solutions: int | None = 10_000
     expected_limit: int = 1000

@@ -25,6 +25,7 @@ from app.cli.database import database_engine, load_settings
 from app.cli.errors import fail, one_line, print_json
 from app.cli.options import JsonOption
 from app.cli.study import study_app
+from planner.generation_defaults import DEFAULT_MARGIN, DEFAULT_TIME_LIMIT, DEFAULT_TOLERANCE
 
 if TYPE_CHECKING:
     from app.config import Settings
@@ -212,12 +213,12 @@ def study_generate(
     slug: Annotated[str, typer.Argument(help="The study.")],
     model_version: Annotated[int | None, typer.Option(
         "--model-version", help="Model version to use (default: the approved one).")] = None,
-    margin: Annotated[int, typer.Option(min=0, help="Cost allowed above the explicable cost.")] = 2,
+    margin: Annotated[int, typer.Option(min=0, help="Cost allowed above the explicable cost.")] = DEFAULT_MARGIN,
     max_cost: Annotated[int | None, typer.Option(
         "--max-cost", min=0, help="A fixed cost bound (warned about when below a problem's explicable cost).")] = None,
     tolerance: Annotated[float | None, typer.Option(
-        help="Scores this close count as equal, the cheaper plan wins (default: the study's, 0.01).")] = None,
-    time_limit: Annotated[float, typer.Option(min=0.1, help="Seconds of search per test problem.")] = 60.0,
+        help=f"Scores this close count as equal, the cheaper plan wins (default: the study's, {DEFAULT_TOLERANCE}).")] = None,
+    time_limit: Annotated[float, typer.Option(min=0.1, help="Seconds of search per test problem.")] = DEFAULT_TIME_LIMIT,
     json_output: JsonOption = False,
 ) -> None:
     """Generate explicable plans for every test problem with the approved model and its M_H."""

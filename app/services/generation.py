@@ -25,13 +25,14 @@ from app.services.human_source import resolve
 from app.services.model_versions import approved_model, get_model, load_version
 from app.services.study_package import load_stored
 from planner.errors import PlannerError
-from planner.generate import DEFAULT_MARGIN, DEFAULT_TOLERANCE, GenerateSettings, ProblemGeneration, generate_problem
+from planner.generate import GenerateSettings, ProblemGeneration, generate_problem
+from planner.generation_defaults import DEFAULT_MARGIN, DEFAULT_TIME_LIMIT, DEFAULT_TOLERANCE
 
 KIND = "generate"
 
 
 def parameters(session: Session, *, study: str, model_version: int | None = None, margin: int = DEFAULT_MARGIN,
-               max_cost: int | None = None, tolerance: float | None = None, time_limit: float = 60.0,
+               max_cost: int | None = None, tolerance: float | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
                max_solutions: int = 10_000, fast_downward: bool = True) -> dict[str, Any]:
     """The job's parameters with every default made explicit (the approved model, its M_H, the
     study's tolerance), so the job row records exactly what produced its plans."""

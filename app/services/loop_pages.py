@@ -12,20 +12,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.config import Settings
 from app.errors import InvalidInput, NotFound
-from app.models import Assignment, Plan, Publication
+from app.models import Publication
 from app.services import generation, human_models, pilot_jobs, retraining
 from app.services.figures import curve_figure, predicted_observed_figure
 from app.services.jobs import JobView, get_job, list_jobs, start_job
 from app.services.model_versions import ModelVersionView, approve_model, approved_model, list_models
+from app.services.publish import test_phase_assignments
 from app.services.results import FIGURES as RESULT_FIGURES
 from app.services.results import ResultsReport, study_results
 from app.services.study_package import latest_version
-from planner.generate import DEFAULT_MARGIN, DEFAULT_TOLERANCE, GenerateSettings, ProblemGeneration, ScoredPlan
+from planner.generate import ProblemGeneration, ScoredPlan
+from planner.generation_defaults import DEFAULT_MARGIN, DEFAULT_TIME_LIMIT, DEFAULT_TOLERANCE
 from planner.learning import ALGORITHMS
 
 JOB_FIGURES = {"retrain": ("predicted.svg",), "generate": ("curve.svg",), "pilot": ("power.svg",)}
@@ -77,8 +79,7 @@ def loop_page(session: Session, *, slug: str) -> LoopPage:
     publication = session.scalar(select(Publication).where(Publication.study_id == study.id,
                                                            Publication.study_version_id == version.id)
                                  .order_by(Publication.id.desc()).limit(1))
-    taken = session.scalar(select(func.count()).select_from(Assignment).join(Plan, Plan.id == Assignment.plan_id)
-                           .where(Plan.study_version_id == version.id, Plan.phase == "test")) or 0
+    taken = test_phase_assignments(session, version_id=version.id)
     jobs = list_jobs(session, study_id=study.id, limit=20)
     approved = approved_model(session, study_id=study.id)
     settings = dict(version.settings or {})
@@ -90,7 +91,7 @@ def loop_page(session: Session, *, slug: str) -> LoopPage:
         generations=tuple(j for j in jobs if j.kind == generation.KIND and j.status == "succeeded"),
         publication=None if publication is None else _summary(publication), test_assignments=taken,
         margin=DEFAULT_MARGIN, tolerance=float(settings.get("tolerance", DEFAULT_TOLERANCE)),
-        time_limit=float(GenerateSettings().time_limit or 60.0))
+        time_limit=DEFAULT_TIME_LIMIT)
 
 
 def study_jobs(session: Session, *, slug: str) -> tuple[JobView, ...]:

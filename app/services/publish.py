@@ -48,6 +48,13 @@ class PublicationView:
                 "same_plan": self.same_plan, "phase": "test" if self.phase_switched else None}
 
 
+def test_phase_assignments(session: Session, *, version_id: int) -> int:
+    """How many of the version's test-phase plans participants were handed: once any were, the
+    test phase is theirs and is never replaced."""
+    return session.scalar(select(func.count()).select_from(Assignment).join(Plan, Plan.id == Assignment.plan_id)
+                          .where(Plan.study_version_id == version_id, Plan.phase == "test")) or 0
+
+
 def latest_generation(session: Session, *, study_id: int) -> int:
     job_id = session.scalar(select(Job.id).where(Job.study_id == study_id, Job.kind == "generate",
                                                  Job.status == "succeeded").order_by(Job.id.desc()).limit(1))
@@ -86,8 +93,7 @@ def publish(session: Session, *, slug: str, job_id: int | None = None, published
             prepared.append((name, role, steps, cost, animation))
 
     def work(s: Session) -> Publication:
-        taken = s.scalar(select(func.count()).select_from(Assignment).join(Plan, Plan.id == Assignment.plan_id)
-                         .where(Plan.study_version_id == stored.version_id, Plan.phase == "test"))
+        taken = test_phase_assignments(s, version_id=stored.version_id)
         if taken:
             raise PublishError(f"the test phase of '{slug}' already has {taken} assignment(s): publishing again "
                                "would orphan their labels; import a new study version instead")

@@ -164,7 +164,8 @@ def test_the_admin_runs_the_loop_from_the_dashboard(car_server: LocalServer, bro
     assert "(by hand)" in after and after != before
     page.get_by_role("button", name="Publish these picks as the test phase").click()
     page.wait_for_url("**/loop#publish")
-    assert f"generation job {generation}" in page.locator("#published").inner_text()
+    published = page.locator("#published").inner_text()
+    assert f"generation job {generation}" in published and f"by {ADMIN}" in published
     assert page.locator("#phase").inner_text() == "test"
     audit(page, "the loop page after publishing")
     screenshot(page, "loop.png")
