@@ -79,7 +79,8 @@ def test_a_pilot_of_the_car_study_recovers_the_model_and_its_numbers_come_from_t
 def test_a_change_no_answer_can_express_is_reported_as_not_recoverable_piloting_a_running_server(
         tmp_path: Path) -> None:
     """`explicable pilot --url --admin` on a server that is already running (without the study,
-    which the pilot imports through the console)."""
+    which the pilot imports through the console). One algorithm, not the best of four: what is
+    checked here is M_H's edits, and the first test pilots the default retraining."""
     car = load_study(CAR)
     truth = apply_edits(reference_human(car)[0], [Edit(op="set_cost", action="leftlightoff", cost=3)])
     path = tmp_path / "true-human.pddl"
@@ -94,7 +95,7 @@ def test_a_change_no_answer_can_express_is_reported_as_not_recoverable_piloting_
         report = json.loads(cli(env, "pilot", str(CAR), "--url", server.url, "--admin", "lab-admin@example.org",
                                 "--participants", "8", "--test-participants", "3", "--noise", "0", "--seed", "1",
                                 "--true-human", str(path), "--out", str(tmp_path / "pilot"),
-                                "--search-seconds", "10", "--json"))
+                                "--search-seconds", "10", "--algorithm", "decision_tree", "--json"))
     assert report["edits"]["not_expressible"] == ["leftlightoff: cost 1 -> 3"]
     assert report["edits"]["missed"] == report["edits"]["not_expressible"]
     assert all(q["recovered"] for q in report["questions"] if q["true_answer"] is not None)
