@@ -2,7 +2,9 @@
 
 Per test problem (Figures 6 to 9 of the paper): the mean explicability score participants gave
 the explicable plan and the optimal plan, each with a 95% confidence interval (Student's t on
-the per-participant plan scores) and the number of participants, and each plan's cost. Where the
+the per-participant plan scores, cut to the scores' range [0, 1]: with two or three labels a plan
+the t interval reaches far outside it, and the mean cannot lie there) and the number of
+participants, and each plan's cost. Where the
 explicable plan is the optimal plan it was shown once and both rows carry the same scores.
 
 Across problems: a paired Wilcoxon signed-rank test (scipy, two-sided) on the per-problem mean
@@ -20,6 +22,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from planner.errors import PlannerError
+
+#: A plan's explicability score is the share of its actions labelled explicable.
+SCORE_RANGE = (0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -40,8 +45,8 @@ class PlanOutcome:
 
     @property
     def ci95(self) -> tuple[float, float] | None:
-        """Student's t interval of the mean; None below two scores (no spread to estimate)."""
-        return mean_ci(self.scores)
+        """Student's t interval of the mean within [0, 1]; None below two scores (no spread to estimate)."""
+        return mean_ci(self.scores, bounds=SCORE_RANGE)
 
     def as_json(self) -> dict[str, Any]:
         ci = self.ci95
@@ -106,8 +111,13 @@ class Results:
             "comparison": self.comparison.as_json()}
 
 
-def mean_ci(scores: Sequence[float], level: float = 0.95) -> tuple[float, float] | None:
-    """The t-interval of the mean of `scores` at `level`; None for fewer than two values."""
+def mean_ci(scores: Sequence[float], level: float = 0.95,
+            bounds: tuple[float, float] | None = None) -> tuple[float, float] | None:
+    """The t-interval of the mean of `scores` at `level`; None for fewer than two values.
+
+    With `bounds`, the interval is intersected with the range the mean can take: the mean of
+    scores in [0, 1] lies in [0, 1], so the cut interval covers it exactly as often as the
+    uncut one does, and it no longer shows values no plan can score."""
     from scipy import stats
 
     n = len(scores)
@@ -116,7 +126,9 @@ def mean_ci(scores: Sequence[float], level: float = 0.95) -> tuple[float, float]
     mean = sum(scores) / n
     sd = math.sqrt(sum((x - mean) ** 2 for x in scores) / (n - 1))
     half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
-    return (mean - half, mean + half)
+    if bounds is None:
+        return (mean - half, mean + half)
+    return (max(bounds[0], mean - half), min(bounds[1], mean + half))
 
 
 def rank_biserial(differences: Sequence[float]) -> float | None:

@@ -95,8 +95,8 @@ def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) ->
                 assert row[role]["score"] == pytest.approx(mean)
                 sem = stats.sem(per_person) if len(per_person) > 1 else 0.0
                 if sem > 0:
-                    assert row[role]["ci95"] == pytest.approx(
-                        list(stats.t.interval(0.95, len(per_person) - 1, loc=mean, scale=sem)))
+                    lo, hi = stats.t.interval(0.95, len(per_person) - 1, loc=mean, scale=sem)
+                    assert row[role]["ci95"] == pytest.approx([max(0.0, lo), min(1.0, hi)])
         x.append(row["explicable"]["score"])
         y.append(row["optimal"]["score"])
     direct = stats.wilcoxon(x, y, zero_method="wilcox")

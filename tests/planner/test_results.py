@@ -19,6 +19,20 @@ def test_mean_ci_is_the_student_t_interval() -> None:
     assert mean_ci([0.5]) is None
 
 
+def test_a_plans_interval_stays_within_the_scores_range() -> None:
+    """Two or three labels a plan give t intervals far outside [0, 1] (0.286 [-1.529, 2.101] was
+    shown on the results page); a plan's interval is cut to [0, 1] and keeps its inner ends."""
+    wide = PlanOutcome("p", cost=3, scores=(0.0, 0.571))
+    assert mean_ci(wide.scores)[0] < 0 < 1 < mean_ci(wide.scores)[1]  # type: ignore[index]
+    assert wide.ci95 == (0.0, 1.0)
+    high = PlanOutcome("q", cost=3, scores=(0.9, 1.0, 1.0))
+    t_lo, t_hi = mean_ci(high.scores)  # type: ignore[misc]
+    assert t_hi > 1 and high.ci95 == (pytest.approx(t_lo), 1.0)
+    narrow = PlanOutcome("r", cost=3, scores=(0.5, 0.6, 0.55, 0.5))
+    assert narrow.ci95 == pytest.approx(mean_ci(narrow.scores))
+    assert wide.as_json()["ci95"] == [0.0, 1.0]
+
+
 def test_rank_biserial_is_one_when_every_difference_favours_the_first() -> None:
     assert rank_biserial([0.1, 0.2, 0.0]) == 1.0
     assert rank_biserial([0.1, -0.2]) == pytest.approx((1 - 2) / 3)
