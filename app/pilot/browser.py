@@ -16,7 +16,7 @@ from html.parser import HTMLParser
 from typing import Any
 from urllib.parse import urljoin
 
-import httpx
+import httpx2
 
 __all__ = ["Form", "FormBrowser", "Page", "PilotHTTPError"]
 
@@ -51,7 +51,7 @@ class Page:
 
     @property
     def path(self) -> str:
-        return httpx.URL(self.url).path
+        return httpx2.URL(self.url).path
 
     def form(self, action_suffix: str) -> Form:
         """The form whose action ends with `action_suffix` (a page has one of each kind)."""
@@ -105,15 +105,15 @@ class _FormParser(HTMLParser):
 
 
 class FormBrowser:
-    """Cookies, redirects and forms over one `httpx.Client`; one instance per participant."""
+    """Cookies, redirects and forms over one `httpx2.Client`; one instance per participant."""
 
-    def __init__(self, client: httpx.Client) -> None:
+    def __init__(self, client: httpx2.Client) -> None:
         """`client` follows redirects and keeps cookies (an in-process test client will do)."""
         self.client = client
 
     @classmethod
     def connect(cls, base_url: str, *, timeout: float = 60.0) -> FormBrowser:
-        return cls(httpx.Client(base_url=base_url, follow_redirects=True, timeout=timeout,
+        return cls(httpx2.Client(base_url=base_url, follow_redirects=True, timeout=timeout,
                                 headers={"User-Agent": "explicable-pilot"}))
 
     def close(self) -> None:
@@ -154,14 +154,14 @@ class FormBrowser:
         self._check(response)
         return response.json()
 
-    def _page(self, response: httpx.Response) -> Page:
+    def _page(self, response: httpx2.Response) -> Page:
         self._check(response)
         parser = _FormParser()
         parser.feed(response.text)
         return Page(str(response.url), response.status_code, response.text, parser.forms, parser.scripts)
 
     @staticmethod
-    def _check(response: httpx.Response) -> None:
+    def _check(response: httpx2.Response) -> None:
         if response.status_code >= 400:
             raise PilotHTTPError(f"{response.request.method} {response.request.url.path} answered "
                                  f"{response.status_code}: {' '.join(response.text[:300].split())}",

@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import httpx
+import httpx2
 
 __all__ = ["LocalServer", "cli", "free_port", "local_server"]
 
@@ -73,9 +73,9 @@ def local_server(folder: Path, *, studies: Sequence[Path] = (), env: dict[str, s
             deadline = time.monotonic() + start_timeout
             while True:
                 try:
-                    if httpx.get(f"{url}/healthz", timeout=1).status_code == 200:
+                    if httpx2.get(f"{url}/healthz", timeout=1).status_code == 200:
                         break
-                except httpx.HTTPError:
+                except httpx2.HTTPError:
                     pass
                 if server.poll() is not None or time.monotonic() > deadline:
                     raise RuntimeError(f"the server did not start: {log_path.read_text()}")

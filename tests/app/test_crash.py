@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-import httpx
+import httpx2
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 from webtest_support import csrf_of, import_into, plan_form, tiny_study
@@ -42,9 +42,9 @@ def _serve(settings: Settings, port: int, log: Path) -> subprocess.Popen[bytes]:
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         try:
-            if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
+            if httpx2.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
                 return process
-        except httpx.HTTPError:
+        except httpx2.HTTPError:
             pass
         time.sleep(0.1)
     process.kill()
@@ -55,7 +55,7 @@ def test_sigkill_mid_flow_loses_no_acknowledged_answer(settings: Settings, tmp_p
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     port = _free_port()
     server = _serve(settings, port, tmp_path / "server.log")
-    client = httpx.Client(base_url=f"http://127.0.0.1:{port}", follow_redirects=True, timeout=30)
+    client = httpx2.Client(base_url=f"http://127.0.0.1:{port}", follow_redirects=True, timeout=30)
     try:
         consent = client.get("/s/tiny", params={"PROLIFIC_PID": "CRASH001"})
         instructions = client.post("/s/tiny/consent", data={"csrf": csrf_of(consent.text), "decision": "consent",

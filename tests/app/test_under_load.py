@@ -2,7 +2,7 @@
 per request held only while its queries run, a quick 503 + Retry-After when the database cannot
 take a request, and /healthz answering within a second meanwhile.
 
-The requests run on one real event loop (httpx's ASGI transport), concurrently, as uvicorn runs
+The requests run on one real event loop (httpx2's ASGI transport), concurrently, as uvicorn runs
 them; the database is held locked by another connection to play "saturated"."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-import httpx
+import httpx2
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import event, text
@@ -52,10 +52,10 @@ def quick(settings: Settings) -> Settings:
 
 
 async def _during_lock(app, cookies: dict[str, str], plan_path: str, token: str,  # type: ignore[no-untyped-def]
-                       key: str) -> tuple[list[httpx.Response], list[float]]:
-    transport = httpx.ASGITransport(app=app)
-    async with httpx.AsyncClient(transport=transport, base_url="http://test", cookies=cookies) as c:
-        async def write(step: int) -> httpx.Response:
+                       key: str) -> tuple[list[httpx2.Response], list[float]]:
+    transport = httpx2.ASGITransport(app=app)
+    async with httpx2.AsyncClient(transport=transport, base_url="http://test", cookies=cookies) as c:
+        async def write(step: int) -> httpx2.Response:
             return await c.post(f"{plan_path}/shown", data={"csrf": token, "plan": key, "step": str(step)},
                                 headers={"Accept": "application/json"})
 
@@ -148,8 +148,8 @@ def test_a_request_holds_one_connection_only_while_its_queries_run(settings: Set
             assert client.get(plan.url.path).status_code == 200
 
         async def many() -> list[int]:
-            transport = httpx.ASGITransport(app=app)
-            async with httpx.AsyncClient(transport=transport, base_url="http://test",
+            transport = httpx2.ASGITransport(app=app)
+            async with httpx2.AsyncClient(transport=transport, base_url="http://test",
                                          cookies=dict(client.cookies)) as c:
                 rs = await asyncio.gather(*(c.get(plan.url.path) for _ in range(40)))
                 return [r.status_code for r in rs]

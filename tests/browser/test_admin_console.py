@@ -21,7 +21,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-import httpx
+import httpx2
 import pytest
 from browser_support import REPO, audit, open_browser
 from sqlalchemy import create_engine, select
@@ -94,7 +94,7 @@ def test_the_admin_watches_the_car_study_fill_approves_the_model_and_exports(ser
     seen = [0]
     for i in range(20):
         # Each participant is a fresh HTTP client (own cookies), posting plain forms.
-        with httpx.Client(base_url=server.url, follow_redirects=False, timeout=30) as http:
+        with httpx2.Client(base_url=server.url, follow_redirects=False, timeout=30) as http:
             done = take_part(http, "car", f"BROWSER{i:02d}", table1_answers(package, i))
         assert done.url.path == "/s/car/done", done.url
         if i in (4, 12):

@@ -11,7 +11,7 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-import httpx
+import httpx2
 import pytest
 from browser_support import REPO, LocalServer, audit, live_server
 
@@ -67,7 +67,7 @@ def one_place_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Local
 def _take_every_place(url: str) -> None:
     """Another participant consents and starts, over plain form posts."""
     csrf = re.compile(r'name="csrf" value="([^"]+)"')
-    with httpx.Client(base_url=url, follow_redirects=True) as client:
+    with httpx2.Client(base_url=url, follow_redirects=True) as client:
         consent = client.get("/s/delivery?PROLIFIC_PID=first-one")
         instructions = client.post("/s/delivery/consent", data={
             "csrf": csrf.search(consent.text).group(1), "decision": "consent",  # type: ignore[union-attr]

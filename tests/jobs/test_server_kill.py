@@ -38,12 +38,12 @@ def _serve(settings: Settings, port: int) -> subprocess.Popen[bytes]:
     env = dict(os.environ, DATABASE_URL=settings.database_url)
     process = subprocess.Popen([*SERVE, "--port", str(port)], env=env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
-    import httpx
+    import httpx2
 
     def up() -> bool:
         try:
-            return httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200
-        except httpx.HTTPError:
+            return httpx2.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200
+        except httpx2.HTTPError:
             return False
 
     wait_for(up, timeout=30, what="the server to answer")
