@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 
 from app.config import project_root
 from app.errors import Forbidden, NoSession, NotFound
-from app.models import Assignment, Label, Participant, Plan, StepShown, Study, StudyVersion
+from app.models import MAX_ID, Assignment, Label, Participant, Plan, StepShown, Study, StudyVersion
 from app.services import offer
 from app.services.facts import VersionFacts, cached, version_facts
 from app.services.offer import StudyOffer
@@ -46,8 +46,6 @@ from app.services.wording import describe_action, describe_atom, phrase_order, p
 _SLUG = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 # Session tokens are `secrets.token_urlsafe(32)`: 43 URL-safe characters.
 _TOKEN = re.compile(r"[A-Za-z0-9_-]{20,64}")
-# Assignment ids are 32-bit serials on PostgreSQL; a larger number names no assignment.
-MAX_ID = 2**31 - 1
 
 
 def valid_slug(slug: str) -> bool:

@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 
 from app.db import run_write
 from app.errors import AppError, NotFound
-from app.models import Assignment, Job, Plan, PlanSlot, Problem, Publication, Study
+from app.models import MAX_ID, Assignment, Job, Plan, PlanSlot, Problem, Publication, Study
 from app.services.animation import plan_animation
 from app.services.study_package import load_stored
 from planner.study import phase_settings
@@ -69,7 +69,7 @@ def publish(session: Session, *, slug: str, job_id: int | None = None, published
     stored = load_stored(session, slug)
     if job_id is None:
         job_id = latest_generation(session, study_id=stored.study_id)
-    job = session.get(Job, job_id)
+    job = session.get(Job, job_id) if 1 <= job_id <= MAX_ID else None
     if job is None or job.kind != "generate" or job.parameters.get("study") != slug:
         raise NotFound(f"no generation job {job_id} of study '{slug}'")
     if job.status != "succeeded" or not job.result:
