@@ -5,7 +5,8 @@ parameter and path parameter, repeated fields, any method the route has), the an
 The fields come from a table per route; a test checks the table names every route the app has,
 so a new route cannot be forgotten here. Valid values (the page's real form token, the real
 plan key, the participant's own assignment id) are mixed in, so that generated requests get
-past the form token and reach the checks behind it.
+past the form token and reach the checks behind it; a second test attacks each field alone with
+the others valid, which sampling rarely does.
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ def test_no_5xx_and_no_change_on_4xx(on_first_plan: OnPlan, client: TestClient, 
              "value": "1", "decision": "consent", "q-q1": "yes", "q-q2": "pick", "label-1": "1"}
     methods = _routes(client)[path]
 
-    @hypothesis_settings(max_examples=40, deadline=None, database=None,
+    @hypothesis_settings(max_examples=25, deadline=None, database=None,
                          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
     @given(requests(path, methods, known))
     def check(request: tuple[str, str, bytes]) -> None:
@@ -119,3 +120,54 @@ def test_no_5xx_and_no_change_on_4xx(on_first_plan: OnPlan, client: TestClient, 
 
     check()
     assert re.search(r"/plans/\d+$", plan.url.path) and plan_form(plan.text)
+
+
+# One value of each kind that has given 500s or been misread ("²" and "١" pass int()).
+BAD = ("", "²", "١", "1.0", "-1", " 1", "a\x00b", str(2**31), str(2**63), "9" * 60, "consent", "ABCD-EFGH")
+
+
+def attacks(path: str, methods: set[str], known: dict[str, str]) -> list[tuple[str, str, bytes]]:
+    """Every (method, url, body) with one path parameter or field bad (each of BAD, sent twice,
+    left out) and the others valid. Sampled requests rarely get every other field right, so the
+    checks behind the form token and the assignment id are reached here one by one."""
+    params = [name for name in ("slug", "assignment_id") if "{" + name + "}" in path]
+    valid_path = {"slug": "tiny", "assignment_id": known["assignment_id"]}
+    valid = {name: known.get(name, "x") for name in FIELDS[path]}
+    out = []
+    for method in sorted(methods):
+        for name in params + list(FIELDS[path]):
+            for bad in (*BAD, "twice", "absent"):
+                if name in params and bad in ("twice", "absent"):
+                    continue
+                url = path
+                for param in params:
+                    url = url.replace("{" + param + "}", _segment(bad if param == name else valid_path[param]))
+                pairs = [(field, value) for field, value in valid.items() if field != name]
+                if name in valid and bad == "twice":
+                    pairs += [(name, valid[name]), (name, "1")]
+                elif name in valid and bad != "absent":
+                    pairs.append((name, bad))
+                body = urlencode(pairs).encode()
+                if method in ("GET", "HEAD"):
+                    out.append((method, url + ("?" + body.decode() if body else ""), b""))
+                else:
+                    out.append((method, url, body))
+    return out
+
+
+def test_each_field_alone_under_attack(on_first_plan: OnPlan, client: TestClient, engine: Engine) -> None:
+    """No 5xx, and no change on a 4xx, with one field bad at a time (all routes, both databases)."""
+    _, plan, token, key = on_first_plan
+    known = {"csrf": token, "plan": key, "assignment_id": plan.url.path.rsplit("/", 1)[1], "step": "1",
+             "value": "1", "decision": "consent", "q-q1": "yes", "q-q2": "pick", "label-1": "1"}
+    routes = _routes(client)
+    before = snapshot(engine)
+    for path in sorted(FIELDS):
+        for method, url, body in attacks(path, routes[path], known):
+            headers = {"Content-Type": "application/x-www-form-urlencoded"} if body else {}
+            response = client.request(method, url, content=body or None, headers=headers)
+            assert response.status_code < 500, (method, url, body[:200], response.text[:300])
+            if 400 <= response.status_code < 500:
+                assert snapshot(engine) == before, (method, url, body[:200], response.status_code)
+            else:
+                before = snapshot(engine)
