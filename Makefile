@@ -4,6 +4,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
+# The numba kernels are compiled ahead (see the README); again whenever a planner source changes,
+# so that a time limit never pays for compiling an edited kernel. A warm cache makes it ~2 s.
+WARM := $(VENV)/.warm-stamp
+PLANNER_SOURCES := $(wildcard planner/*.py planner/*/*.py)
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: run test install browser axe bench bench-load clean
@@ -12,10 +16,13 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
-	$(PY) -m planner.warmup
 	touch $(STAMP)
 
-install: $(STAMP)
+$(WARM): $(STAMP) $(PLANNER_SOURCES)
+	$(PY) -m planner.warmup
+	touch $(WARM)
+
+install: $(STAMP) $(WARM)
 
 # Debian's chromium drives the browser tests (Playwright cannot download its own browser here).
 browser:
@@ -28,25 +35,25 @@ $(AXE):
 
 axe: $(AXE)
 
-run: $(STAMP)
+run: $(STAMP) $(WARM)
 	$(BIN)/explicable db upgrade
 	$(BIN)/explicable study import --if-empty studies/car studies/delivery
 	$(BIN)/explicable serve
 
 # The database tests run on SQLite and, when the local server answers, on PostgreSQL too (each
 # run creates and drops its own database); the summary says so when PostgreSQL was skipped.
-test: $(STAMP) browser $(AXE)
+test: $(STAMP) $(WARM) browser $(AXE)
 	@$(PY) -c "import psycopg; psycopg.connect('host=127.0.0.1 port=5432 user=postgres dbname=test', connect_timeout=3).close()" 2>/dev/null \
 		&& echo "PostgreSQL at 127.0.0.1:5432 answers: database tests run on SQLite and PostgreSQL" \
 		|| echo "PostgreSQL at 127.0.0.1:5432 does NOT answer: database tests run on SQLite only"
 	$(BIN)/pytest
 
-bench: $(STAMP)
+bench: $(STAMP) $(WARM)
 	$(PY) bench/planner.py
 	$(PY) bench/search.py
 
 # The Prolific launch over loopback (minutes; see the README, "Serving a launch").
-bench-load: $(STAMP)
+bench-load: $(STAMP) $(WARM)
 	$(PY) bench/load.py --db sqlite
 	$(PY) bench/load.py --db postgresql
 
