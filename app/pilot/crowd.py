@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 
 from app.pilot.browser import FormBrowser
 from app.pilot.participant import Outcome, take_part
@@ -33,5 +33,19 @@ def run_crowd(url: str, *, slug: str, people: Sequence[SimulatedParticipant], pr
                 on_progress(finished[0] / max(1, len(people)))
         return outcome
 
-    with ThreadPoolExecutor(max_workers=max(1, concurrency)) as pool:
-        return list(pool.map(one, people))
+    pool = ThreadPoolExecutor(max_workers=max(1, concurrency), thread_name_prefix="participant")
+    futures = [pool.submit(one, who) for who in people]
+    try:
+        pending = set(futures)
+        while pending:
+            # Short waits, not one long join: a job's cancel is delivered to this thread only
+            # while it runs Python code, and the first participant error must stop the rest.
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_EXCEPTION)
+            for future in done:
+                future.result()
+    except BaseException:
+        # Who has not started never starts; who is mid-walk finishes on their own thread.
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return [future.result() for future in futures]
