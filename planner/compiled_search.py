@@ -6,13 +6,13 @@ node. For tree models (a forest, one tree) the loop runs here instead: each node
 work that numba removes (the walk up the prefix, the links and distances of every child, the
 score lookups), which is what bounded the Python loop at about 150,000 nodes per second.
 
-What stays in Python, between calls of the kernel (`_run`), is everything done once per robot
-state or per candidate rather than per node: the successors of a state, their M_H paths
-(`HumanPaths`, with its deadline), interning new masked states, and turning candidates into
-`Candidate` objects. The kernel returns when it meets a state whose successors are unknown,
-when an array must grow, when a candidate improves the best score (so that `on_improvement`
-streams it at once), when a budget stops it, and at least every `SLICE_NODES` expansions (so that
-the time limit is checked as often as the Python loop checks it).
+What is done once per state is compiled too (`planner.compiled_states`: M_R's successors, M_H's
+lazy Dijkstra and its path summaries, the state table), so a search is a few kernel calls. Python
+builds the arrays (once per search), grows them when the kernel asks, and turns candidates into
+`Candidate` objects. The kernel returns when an array must grow, when a candidate improves the
+best score and someone streams improvements (`on_improvement`), when a budget stops it (the
+deadline is read by the kernel: in M_H's Dijkstra as HumanPaths reads it, and between slices),
+and at least every `SLICE_NODES` expansions.
 
 Departures from the readable definitions, and why each computes the same numbers:
 - Sets are not bitsets here but stamped marks: per expansion the prefix's canonical action ids,
@@ -21,22 +21,27 @@ Departures from the readable definitions, and why each computes the same numbers
   gives, and the float expressions are `planner.distances`' (`1 - inter / (a + b - inter)`,
   0 for two empty sets; dS started at `n - n'` and summed in step order; a state pair's distance
   from two popcounts, as `FeatureSpace.pair_distance`), so every feature is the same float.
-- Link ids are `FeatureSpace.link_bit`'s bit positions. A link key is packed into one int64 as
-  `(producer * atoms + atom) * vocabulary + consumer` instead of `link_key`'s 32-bit fields
-  (numba dictionaries take int64 keys); links the kernel meets first are interned by it with the
-  next id and handed back to the `FeatureSpace` in order, so both sides always agree on ids.
+- Link ids start as `FeatureSpace.link_bit`'s bit positions (E(P_H)'s links, interned before the
+  search). A link key is packed into one int64 as `(producer * atoms + atom) * vocabulary +
+  consumer` instead of `link_key`'s 32-bit fields; links the kernel meets first get the next ids
+  in its own table. Ids only name links inside one search (intersections count equal ids), so
+  the kernel's need not be handed back. Likewise masked states the kernel meets get ids after
+  the `FeatureSpace`'s; a pair's distance depends on the two rows, not on their ids.
+- A step's links are taken over all its positive preconditions, each from its latest producer
+  on the prefix, else init: a static atom never has a producer, so its link is the init link
+  `FeatureSpace.step_links` gives it.
 - The open list is a binary heap of (-h, generation number), the order of `heap_rank(h) | counter`:
   nodes are expanded in exactly the Python loop's order, so candidates, their `nodes` and the
   budgets' cuts are the same.
 - Scores are cached per tree cell (`CompiledModel.cell_boundaries`, `np.searchsorted(..., "left")`
   being `bisect_left`) and a miss is evaluated by `planner.compiled_model._forest_mean`, one row at
   a time; a row's prediction does not depend on its batch, so scores are those of `_Scorer`.
-- A candidate's `seconds` is interpolated by node count within the kernel call that found it
-  (improvements end their call, so theirs is measured); `nodes` is exact.
+- A candidate's `seconds` is read from the clock when the kernel scores it.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -46,23 +51,48 @@ import numpy as np
 from numba import njit
 
 from planner.compiled_model import CompiledModel, _forest_mean
+from planner.compiled_states import (
+    C_HCOUNTER,
+    C_HHEAP,
+    C_LINKS,
+    C_STATES,
+    C_SUCC,
+    EMPTY,
+    GROW,
+    N_RESOURCES,
+    R_CACHE,
+    R_CANDS,
+    R_FLAT,
+    R_HACT,
+    R_HHEAP,
+    R_HLINK,
+    R_HSTATE,
+    R_HSUM,
+    R_LINKS,
+    R_NODES,
+    R_STATES,
+    R_SUCC,
+    TIME,
+    _short,
+    expand_robot,
+    link_id,
+    seed,
+)
 from planner.distances import COMPOSITE_TIE_TOLERANCE, GOAL, INIT, LINK_ATOM_SHIFT, LINK_PRODUCER_SHIFT
-from planner.incremental import ExpectedSet, FeatureSpace, HumanPaths, PathSummary
-from planner.search.successors import SuccessorGenerator
+from planner.incremental import ExpectedSet, FeatureSpace, to_words
+from planner.search.kernels import _now
 from planner.task import Task, iter_bits
 
 #: Expansions per kernel call at most: the Python side checks the deadline between calls.
 SLICE_NODES = 1024
 
-# Kernel return codes.
-DONE, NEED_STATE, GROW, SLICE, IMPROVED, SOLUTIONS = range(6)
+# Kernel return codes (GROW = 2 and TIME = 6 come from planner.compiled_states).
+DONE, SLICE, IMPROVED, SOLUTIONS = 0, 3, 4, 5
 
-# Slots of the int64 `counters` array (the kernel's scalar state, kept between calls).
-(C_NODES, C_GENERATED, C_HEAP, C_LINKS, C_NEW_LINKS, C_CANDIDATES, C_STAMP, C_CHILD_STAMP,
- C_NEED, C_ROWS, C_SUCC, C_CACHED) = range(12)
-N_COUNTERS = 12
-#: An empty slot of the kernel's hash tables (their keys are non-negative).
-EMPTY = -1
+# Slots of the int64 `counters` array (the kernel's scalar state, kept between calls); C_LINKS
+# (3), C_SUCC (8) and slots 10-16 are planner.compiled_states'.
+C_NODES, C_GENERATED, C_HEAP, C_CANDIDATES, C_STAMP, C_CHILD_STAMP, C_ROWS, C_CACHED = 0, 1, 2, 4, 5, 6, 7, 9
+N_COUNTERS = 17
 
 
 def supports(model: CompiledModel) -> bool:
@@ -83,11 +113,11 @@ class KernelCandidate:
     seconds: float
 
 
-def _grown(a: np.ndarray, size: int) -> np.ndarray:
-    """`a` with room for at least `size` entries along its first axis (doubling; new entries 0)."""
+def _grown(a: np.ndarray, size: int, fill: int = 0) -> np.ndarray:
+    """`a` with room for at least `size` entries along its first axis (doubling; new entries `fill`)."""
     if a.shape[0] >= size:
         return a
-    new = np.zeros((max(size, 2 * a.shape[0]),) + a.shape[1:], dtype=a.dtype)
+    new = np.full((max(size, 2 * a.shape[0]),) + a.shape[1:], fill, dtype=a.dtype)
     new[: a.shape[0]] = a
     return new
 
@@ -101,38 +131,54 @@ def _ragged(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
 
 
 class CompiledSearch:
-    """One search's tables on the Python side and the arrays the kernel reads and writes.
+    """One search's arrays, which the kernel reads and writes, and the Python side's share.
 
     `run(...)` drives the kernel to the end or to a budget and reports candidates through
-    `on_candidate(KernelCandidate) -> bool` (True: stop, the solution budget is reached)."""
+    `on_candidate(KernelCandidate) -> bool` (True: stop, the solution budget is reached).
+    `stream`: return to Python at each improvement (someone streams them); otherwise only
+    budgets, growth and the slice end stop a kernel call."""
 
     def __init__(self, robot: Task, human: Task, space: FeatureSpace, model: CompiledModel,
-                 expected: ExpectedSet, humans: HumanPaths, max_cost: int,
-                 generator: SuccessorGenerator | None = None) -> None:
-        self.robot, self.space, self.humans = robot, space, humans
+                 expected: ExpectedSet, max_cost: int, *, stream: bool) -> None:
+        if robot.init != human.init:
+            raise ValueError("the compiled search needs M_R and M_H to share init (ground_pair)")
         self.names = [a.name for a in robot.actions]
-        self.gen = generator or SuccessorGenerator(robot)
+        self.space = space
+        self.stream = stream
         n_atoms = len(robot.atoms)
         self.vocabulary_size = len(space.vocabulary)
         if (self.vocabulary_size ** 2) * max(1, n_atoms) >= 2**62:
             raise OverflowError("too many actions and atoms to pack a causal link into 64 bits")
         self.n_atoms = n_atoms
-        fluent = robot.fluent_mask | human.fluent_mask
-        cids = space.robot_ids
-        # per robot action: canonical id, fluent positive preconditions, add effects, static links
-        pre = [list(iter_bits(a.pre_pos & fluent)) for a in robot.actions]
-        add = [list(iter_bits(a.add)) for a in robot.actions]
-        # (a link bit's position is its id)
-        statics = [list(iter_bits(space.step_links(a.pre_pos & ~fluent, cids[i], {})))
-                   for i, a in enumerate(robot.actions)]
-        self.a_cid = np.asarray(cids, dtype=np.int64) if cids else np.zeros(1, dtype=np.int64)
-        self.a_cost = np.asarray([a.cost for a in robot.actions] or [0], dtype=np.int64)
-        self.pre_start, self.pre = _ragged(pre)
-        self.add_start, self.add = _ragged(add)
-        self.static_start, self.static = _ragged(statics)
-        self.max_step_links = max([len(p) + len(s) for p, s in zip(pre, statics)] or [0])
+        width = space.words_per_state
+        fluent = space.fluent_mask
+        static = robot.init & ~fluent
+        self.fluent = to_words(fluent, width)
+        self.r_static = to_words(static, width)
+        self.goal_pos = to_words(robot.goal_pos, width)
+        self.goal_neg = to_words(robot.goal_neg, width)
+        # per robot action: its masks as word rows, canonical id, cost, precondition and add atoms
+        ra = robot.actions
+        self.r_pre, self.r_neg, self.r_del, self.r_add = (
+            _rows([getattr(a, f) for a in ra], width) for f in ("pre_pos", "pre_neg", "delete", "add"))
+        self.a_cid = np.asarray(space.robot_ids or (0,), dtype=np.int64)
+        self.a_cost = np.asarray([a.cost for a in ra] or [0], dtype=np.int64)
+        pre_counts, self.pre = _ragged_positions([a.pre_pos for a in ra])
+        self.pre_start = _starts(pre_counts)
+        add_counts, self.add = _ragged_positions([a.add for a in ra])
+        self.add_start = _starts(add_counts)
+        self.max_step_links = int(pre_counts.max()) if len(ra) else 0
         self.goal_atoms = np.asarray(list(iter_bits(robot.goal_pos)) or [0], dtype=np.int64)
         self.n_goal = robot.goal_pos.bit_count()
+        # per human action, the same (M_H's Dijkstra: planner.compiled_states)
+        ha = human.actions
+        h_pre, h_neg, h_del, h_add = (
+            _rows([getattr(a, f) for a in ha], width) for f in ("pre_pos", "pre_neg", "delete", "add"))
+        h_cost = np.asarray([a.cost for a in ha] or [0], dtype=np.int64)
+        h_cid = np.asarray(space.human_ids or (0,), dtype=np.int64)
+        hpre_counts, hpre = _ragged_positions([a.pre_pos for a in ha])
+        self._human_actions = (to_words(human.init & ~fluent, width), h_pre, h_neg, h_del, h_add, h_cost, h_cid,
+                               _starts(hpre_counts), hpre)
         # E(P_H): distinct action sets and link sets as id lists, and each plan's states
         e = expected
         self.e_action_start, self.e_action = _ragged([list(iter_bits(a)) for a in _distinct(p.actions for p in e.plans)])
@@ -144,38 +190,59 @@ class CompiledSearch:
         bounds = model.cell_boundaries()
         assert bounds is not None
         self.b0, self.b1, self.b2 = (np.asarray(b, dtype=np.float64) for b in bounds)
-        # hash tables (numba's typed dictionaries cost seconds to set up in every process):
-        # score per tree cell, link id per packed link key
-        self.cache_keys = np.full(1024, EMPTY, dtype=np.int64)
-        self.cache_values = np.zeros(1024, dtype=np.float64)
-        self.link_table = np.full(1024, EMPTY, dtype=np.int64)
-        self.link_values = np.zeros(1024, dtype=np.int64)
-        self.synced_links = 0
-        # per masked state (by id): successors known, their range, goal test, loop-check stamp
-        self.raw: dict[int, int] = {space.state_id(robot.init): robot.init}
-        self.expanded = np.zeros(256, dtype=np.bool_)
-        self.is_goal = np.zeros(256, dtype=np.bool_)
-        self.succ_start = np.zeros(256, dtype=np.int64)
-        self.succ_count = np.zeros(256, dtype=np.int64)
-        self.seen = np.zeros(256, dtype=np.int64)
-        self.path = np.zeros(256, dtype=np.int64)
-        self.mids = np.zeros(256, dtype=np.int64)
+        self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
+        self.need = np.zeros(N_RESOURCES, dtype=np.int64)
+        # hash tables (numba's typed dictionaries cost seconds to set up in every process), each
+        # at least twice the size of the id arrays it indexes: score per tree cell; link id per
+        # packed link key (seeded with the links the FeatureSpace has, E(P_H)'s); masked states
+        self.cache_keys = np.full(2048, EMPTY, dtype=np.int64)
+        self.cache_values = np.zeros(2048, dtype=np.float64)
+        keys = space.link_keys
+        links = _power_of_two(max(1024, 2 * len(keys)))
+        self.link_table = np.full(2 * links, EMPTY, dtype=np.int64)
+        self.link_values = np.zeros(2 * links, dtype=np.int64)
+        _insert(self.link_table, self.link_values, np.asarray([self._pack(k) for k in keys], dtype=np.int64),
+                np.arange(len(keys), dtype=np.int64))
+        self.counters[C_LINKS] = len(keys)
+        self.root_mid = space.state_id(robot.init)
+        known = len(space.masked)
+        states = _power_of_two(max(512, 2 * known))
+        self.st_words = np.zeros((states, width), dtype=np.uint64)
+        self.st_words[:known] = space.state_words[:known]
+        self.st_table = np.full(2 * states, EMPTY, dtype=np.int64)
+        seed(self.st_words, self.st_table, known)
+        self.counters[C_STATES] = known
+        # per masked state (by id): successors known, their range, goal test, loop-check stamp;
+        # M_H's g (-1: unreached), Dijkstra parent and action (-1: none), summary index (-1: unsettled)
+        self.expanded = np.zeros(states, dtype=np.bool_)
+        self.is_goal = np.zeros(states, dtype=np.bool_)
+        self.succ_start = np.zeros(states, dtype=np.int64)
+        self.succ_count = np.zeros(states, dtype=np.int64)
+        self.seen = np.zeros(states, dtype=np.int64)
+        self.path = np.zeros(states, dtype=np.int64)
+        self.mids = np.zeros(states, dtype=np.int64)
+        self.hg = np.full(states, -1, dtype=np.int64)
+        self.hp_state = np.zeros(states, dtype=np.int64)
+        self.hp_action = np.full(states, -1, dtype=np.int64)
+        self.hs_index = np.full(states, -1, dtype=np.int64)
         # successor entries: action, child masked-state id, M_H summary index (-1: unreachable)
-        self.s_action = np.zeros(1024, dtype=np.int64)
-        self.s_child = np.zeros(1024, dtype=np.int64)
-        self.s_human = np.zeros(1024, dtype=np.int64)
-        # M_H summaries of child states: distinct action ids, link ids, states
-        self.h_index: dict[int, int] = {}
-        self.h_action_start = np.zeros(257, dtype=np.int64)
-        self.h_action = np.zeros(1024, dtype=np.int64)
-        self.h_link_start = np.zeros(257, dtype=np.int64)
-        self.h_link = np.zeros(1024, dtype=np.int64)
-        self.h_state_start = np.zeros(257, dtype=np.int64)
-        self.h_state = np.zeros(1024, dtype=np.int64)
-        self.n_human = 0
-        self._pending_humans: list[PathSummary] = []
-        #: states expanded but not yet marked so: mid -> (first entry, entries, goal test)
-        self._queued: dict[int, tuple[int, int, bool]] = {}
+        self.s_action = np.zeros(2048, dtype=np.int64)
+        self.s_child = np.zeros(2048, dtype=np.int64)
+        self.s_human = np.zeros(2048, dtype=np.int64)
+        # M_H's open list, (cost, push counter, state), I first; summaries as ragged id lists
+        self.heap_cost = np.zeros(2048, dtype=np.int64)
+        self.heap_counter = np.zeros(2048, dtype=np.int64)
+        self.heap_state = np.zeros(2048, dtype=np.int64)
+        self.hg[self.root_mid] = 0
+        self.heap_state[0] = self.root_mid
+        self.counters[C_HHEAP] = 1
+        self.counters[C_HCOUNTER] = 1
+        self.sum_action_start = np.zeros(states + 1, dtype=np.int64)
+        self.sum_action = np.zeros(8192, dtype=np.int64)
+        self.sum_link_start = np.zeros(states + 1, dtype=np.int64)
+        self.sum_link = np.zeros(8192, dtype=np.int64)
+        self.sum_state_start = np.zeros(states + 1, dtype=np.int64)
+        self.sum_state = np.zeros(8192, dtype=np.int64)
         # nodes: parent, action, masked-state id, cost, depth, range of the last step's links
         cap = 4096
         self.n_parent = np.zeros(cap, dtype=np.int64)
@@ -187,239 +254,135 @@ class CompiledSearch:
         self.flat_links = np.zeros(4 * cap, dtype=np.int64)
         self.heap_h = np.zeros(cap, dtype=np.float64)
         self.heap_id = np.zeros(cap, dtype=np.int64)
-        # marks by link id and by canonical action id, producers by atom
-        self.link_mark = np.zeros(1024, dtype=np.int64)
-        self.step_mark = np.zeros(1024, dtype=np.int64)
-        self.new_links = np.zeros(1024, dtype=np.int64)
+        # marks by link id (prefix, step, M_H summary) and by canonical action id, producers by atom
+        self.link_mark = np.zeros(links, dtype=np.int64)
+        self.step_mark = np.zeros(links, dtype=np.int64)
+        self.summary_mark = np.zeros(links, dtype=np.int64)
+        self.link_list = np.zeros(links, dtype=np.int64)
         self.action_mark = np.zeros(self.vocabulary_size, dtype=np.int64)
         self.action_list = np.zeros(self.vocabulary_size, dtype=np.int64)
         self.producer_mark = np.zeros(max(1, n_atoms), dtype=np.int64)
         self.producer = np.zeros(max(1, n_atoms), dtype=np.int64)
-        self.link_list = np.zeros(1024, dtype=np.int64)
-        # candidates: node, nodes expanded when found, score, dA, dC, dS, expected index
+        # candidates: node, nodes expanded when found, expected index; score, dA, dC, dS, seconds
         self.c_node = np.zeros(256, dtype=np.int64)
         self.c_nodes = np.zeros(256, dtype=np.int64)
         self.c_index = np.zeros(256, dtype=np.int64)
-        self.c_values = np.zeros((256, 4), dtype=np.float64)
-        self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
+        self.c_values = np.zeros((256, 5), dtype=np.float64)
         self.best = np.full(1, -np.inf)
         self.max_cost = max_cost
-        self.root_mid = space.state_id(robot.init)
         # the root: node 0, h = +inf
         self.n_mid[0] = self.root_mid
         self.heap_h[0] = -np.inf
         self.counters[C_HEAP] = 1
         self.counters[C_GENERATED] = 1
-        self.counters[C_LINKS] = len(space.link_bits)
-
-    # ---------------------------------------------------------------- the Python side's share
-
-    def _sync_links_in(self) -> None:
-        """Links the Python side interned since the last call, into the kernel's table."""
-        keys = self.space.link_keys
-        if self.synced_links < len(keys):
-            self._room_for_links(len(keys))
-            _insert(self.link_table, self.link_values,
-                    np.asarray([self._pack(k) for k in keys[self.synced_links:]], dtype=np.int64),
-                    np.arange(self.synced_links, len(keys), dtype=np.int64))
-        self.synced_links = len(keys)
-        self.counters[C_LINKS] = len(keys)
-
-    def _room_for_links(self, count: int) -> None:
-        """A link table with at most half its slots used by `count` links (linear probing)."""
-        if 2 * count > self.link_table.shape[0]:
-            size = self.link_table.shape[0]
-            while 2 * count > size:
-                size *= 2
-            self.link_table, self.link_values = _rehashed(self.link_table, self.link_values, size)
-
-    def _sync_links_out(self) -> None:
-        """Links the kernel interned, into the `FeatureSpace`, in the kernel's id order."""
-        n = int(self.counters[C_NEW_LINKS])
-        if not n:
-            return
-        v, na = self.vocabulary_size, max(1, self.n_atoms)
-        for packed in self.new_links[:n].tolist():
-            consumer = packed % v
-            producer, atom = divmod(packed // v, na)
-            key = (producer << LINK_PRODUCER_SHIFT) | (atom << LINK_ATOM_SHIFT) | consumer
-            self.space.link_bit(key)
-        self.counters[C_NEW_LINKS] = 0
-        self.synced_links = len(self.space.link_keys)
-        assert self.synced_links == self.counters[C_LINKS], "link ids out of step"
 
     def _pack(self, key: int) -> int:
+        """A `link_key` as the kernel packs it (see the module docstring)."""
         producer = key >> LINK_PRODUCER_SHIFT
         atom = (key >> LINK_ATOM_SHIFT) & 0xFFFF_FFFF
         consumer = key & 0xFFFF_FFFF
         return (producer * max(1, self.n_atoms) + atom) * self.vocabulary_size + consumer
 
-    def _expand_states(self, mid: int) -> None:
-        """Successors of masked state `mid`, and of its children's states too: the kernel will
-        soon ask for most of them, and a round trip per state costs more than the lookahead
-        (which changes nothing found: successors and M_H paths do not depend on query order)."""
-        entries = self._successors(mid)
-        self._grow_states()  # room for the children's flags
-        for child in dict.fromkeys(e[1] for e in entries):
-            if not self.expanded[child] and child not in self._queued:
-                self._successors(child)
-        self._flush_humans()
-        self._grow_states()
-        self.expanded[list(self._queued)] = True
-        for m, (start, count, goal) in self._queued.items():
-            self.succ_start[m], self.succ_count[m], self.is_goal[m] = start, count, goal
-        self._queued.clear()
-
-    def _successors(self, mid: int) -> list[tuple[int, int, int]]:
-        """Append `mid`'s successor entries (action, child masked-state id, M_H summary index)."""
-        space, humans, actions = self.space, self.humans, self.robot.actions
-        state = self.raw[mid]
-        entries = []
-        for a in self.gen.applicable(state):
-            child = actions[a].apply(state)
-            cmid = space.state_id(child)
-            self.raw.setdefault(cmid, child)
-            entries.append((a, cmid, self._human(child, humans.get(child))))
-        start = int(self.counters[C_SUCC])
-        end = start + len(entries)
-        self.s_action = _grown(self.s_action, end)
-        self.s_child = _grown(self.s_child, end)
-        self.s_human = _grown(self.s_human, end)
-        if entries:
-            self.s_action[start:end], self.s_child[start:end], self.s_human[start:end] = zip(*entries)
-        self.counters[C_SUCC] = end
-        self._queued[mid] = (start, len(entries), self.robot.is_goal(state))
-        return entries
-
-    def _human(self, state: int, summary: PathSummary | None) -> int:
-        """The index of `state`'s M_H summary in the h_* arrays (-1: M_H cannot reach it), added
-        to `_pending_humans` when new (`_flush_humans` writes them)."""
-        if summary is None:
-            return -1
-        i = self.h_index.get(state)
-        if i is None:
-            i = self.h_index[state] = self.n_human + len(self._pending_humans)
-            self._pending_humans.append(summary)
-        return i
-
-    def _flush_humans(self) -> None:
-        """Append the pending summaries to the ragged h_* arrays: a few numpy calls per array
-        for the whole batch (one per summary cost more than the rest of a small search)."""
-        pending, self._pending_humans = self._pending_humans, []
-        if not pending:
-            return
-        first, self.n_human = self.n_human, self.n_human + len(pending)
-        for kind, (lengths, values) in (("action", _ragged_positions([h.actions for h in pending])),
-                                        ("link", _ragged_positions([h.links for h in pending])),
-                                        ("state", _ragged_tuples([h.states for h in pending]))):
-            starts = _grown(getattr(self, f"h_{kind}_start"), self.n_human + 1)
-            starts[first + 1: self.n_human + 1] = starts[first] + np.cumsum(lengths)
-            flat = _grown(getattr(self, f"h_{kind}"), int(starts[self.n_human]) + 1)
-            flat[starts[first]: starts[self.n_human]] = values
-            setattr(self, f"h_{kind}_start", starts)
-            setattr(self, f"h_{kind}", flat)
-
-    def _grow_states(self) -> None:
-        n = len(self.space.masked) + 1
-        for name in ("expanded", "is_goal", "succ_start", "succ_count", "seen", "path", "mids"):
-            setattr(self, name, _grown(getattr(self, name), n))
-
     def _grow(self) -> None:
-        """Room for the next expansion (the kernel asked: see `_kernel`'s capacity check)."""
-        c = self.counters
-        mid = self.n_mid[self.heap_id[0]]
-        branching = int(self.succ_count[mid]) + 1
-        nodes = int(c[C_GENERATED]) + branching
-        for name in ("n_parent", "n_action", "n_mid", "n_g", "n_depth", "heap_h", "heap_id"):
-            setattr(self, name, _grown(getattr(self, name), nodes))
-        self.n_link_start = _grown(self.n_link_start, self.n_parent.shape[0] + 1)  # node v's end is v + 1
-        room = branching * (self.max_step_links + 1) + self.goal_atoms.shape[0] + 1  # >= the kernel's
-        self.flat_links = _grown(self.flat_links, int(self.n_link_start[c[C_GENERATED]]) + room)
-        links = int(c[C_LINKS]) + room
-        for name in ("link_mark", "step_mark", "link_list"):
-            setattr(self, name, _grown(getattr(self, name), links))
-        self._room_for_links(links)
-        cached = int(c[C_CACHED]) + branching + 2
-        if 2 * cached > self.cache_keys.shape[0]:
+        """Room for what the kernel asked (`need`, by resource: see planner.compiled_states)."""
+        need = self.need
+        for resource, names in _RESOURCE_ARRAYS.items():
+            have = self._capacity(resource)
+            if need[resource] <= have:
+                continue
+            size = max(int(need[resource]), 2 * have)
+            for name in names:
+                extra = 1 if name.endswith("_start") else 0
+                fill = -1 if name in _UNKNOWN_IS_MINUS_ONE else 0
+                setattr(self, name, _grown(getattr(self, name), size + extra, fill))
+        # the arrays and hash tables that follow others' sizes
+        self.n_link_start = _grown(self.n_link_start, self.n_parent.shape[0] + 1)
+        if 2 * self.link_mark.shape[0] > self.link_table.shape[0]:
+            self.link_table, self.link_values = _rehashed(self.link_table, self.link_values,
+                                                          _power_of_two(2 * self.link_mark.shape[0]))
+        if 2 * need[R_CACHE] > self.cache_keys.shape[0]:
             self.cache_keys, self.cache_values = _rehashed(self.cache_keys, self.cache_values,
-                                                           2 * self.cache_keys.shape[0])
-        self.new_links = _grown(self.new_links, int(c[C_NEW_LINKS]) + links - int(c[C_LINKS]) + 1)
-        cands = int(c[C_CANDIDATES]) + 2
-        for name in ("c_node", "c_nodes", "c_index", "c_values"):
-            setattr(self, name, _grown(getattr(self, name), cands))
-        self._grow_states()
+                                                           _power_of_two(4 * int(need[R_CACHE])))
+        rows = self.expanded.shape[0]
+        if self.st_words.shape[0] < rows:
+            self.st_words = _grown(self.st_words, rows)
+            self.st_table = np.full(_power_of_two(2 * rows), EMPTY, dtype=np.int64)
+            seed(self.st_words, self.st_table, int(self.counters[C_STATES]))
+        need[:] = 0
 
-    def _call(self, slice_end: int, max_solutions: int) -> int:
+    def _capacity(self, resource: int) -> int:
+        """How many entries the arrays of `resource` hold."""
+        if resource == R_CACHE:
+            return self.cache_keys.shape[0] // 2
+        name = _RESOURCE_ARRAYS[resource][0]
+        return int(getattr(self, name).shape[0]) - (1 if name.endswith("_start") else 0)
+
+    def _call(self, slice_end: int, max_solutions: int, deadline: float, start: float) -> int:
+        human = (*self._human_actions, self.hg, self.hp_state, self.hp_action, self.hs_index,
+                 self.heap_cost, self.heap_counter, self.heap_state, self.sum_action_start, self.sum_action,
+                 self.sum_link_start, self.sum_link, self.sum_state_start, self.sum_state, self.summary_mark,
+                 self.link_table, self.link_values, self.n_atoms, self.vocabulary_size, INIT)
+        states = (self.st_words, self.st_table, self.fluent, self.r_static, self.r_pre, self.r_neg,
+                  self.r_del, self.r_add, self.goal_pos, self.goal_neg, self.expanded, self.is_goal,
+                  self.succ_start, self.succ_count, self.s_action, self.s_child, self.s_human)
         return _kernel(
-            slice_end, max_solutions, self.max_cost, self.root_mid, self.counters, self.best,
+            slice_end, max_solutions, self.stream, deadline, start, self.max_cost, self.root_mid, self.counters,
+            self.need, self.best, states, human,
             self.a_cid, self.a_cost, self.pre_start, self.pre, self.add_start, self.add,
-            self.static_start, self.static, self.goal_atoms, self.n_goal, self.max_step_links, self.n_atoms,
-            self.vocabulary_size,
-            self.expanded, self.is_goal, self.succ_start, self.succ_count, self.seen, self.path,
-            self.mids, self.s_action, self.s_child, self.s_human,
-            self.h_action_start, self.h_action, self.h_link_start, self.h_link, self.h_state_start,
-            self.h_state,
+            self.goal_atoms, self.n_goal, self.max_step_links, self.n_atoms, self.vocabulary_size,
+            self.seen, self.path, self.mids,
             self.n_parent, self.n_action, self.n_mid, self.n_g, self.n_depth, self.n_link_start,
             self.flat_links, self.heap_h, self.heap_id,
-            self.link_mark, self.step_mark, self.link_list, self.new_links, self.action_mark,
-            self.action_list, self.producer_mark, self.producer, self.link_table, self.link_values,
+            self.link_mark, self.step_mark, self.link_list, self.action_mark,
+            self.action_list, self.producer_mark, self.producer,
             self.e_action_start, self.e_action, self.e_link_start, self.e_link, self.e_action_of,
             self.e_link_of, self.e_states, self.e_lengths, COMPOSITE_TIE_TOLERANCE,
-            self.space.state_words, self.b0, self.b1, self.b2, self.cache_keys, self.cache_values, self.forest,
+            self.b0, self.b1, self.b2, self.cache_keys, self.cache_values, self.forest,
             self.c_node, self.c_nodes, self.c_index, self.c_values)
 
     def load(self) -> None:
         """Make the kernel ready (load or compile it) with a call that expands nothing."""
-        self._call(int(self.counters[C_NODES]), -1)
+        self._call(int(self.counters[C_NODES]), -1, math.inf, 0.0)
 
     def run(self, *, max_nodes: int | None, max_solutions: int | None, deadline: float | None,
             start: float, on_candidate: Callable[[KernelCandidate], bool]) -> str:
         """Search until the open list empties or a budget stops it; the status, as `Status`."""
         c = self.counters
-        grew_at = -1
+        clock = math.inf if deadline is None else deadline
         while True:
             if max_nodes is not None and c[C_NODES] >= max_nodes and c[C_HEAP] > 0:
                 return "node_limit"
-            if deadline is not None and time.perf_counter() > deadline:
+            if time.perf_counter() > clock:
                 return "time_limit"
             nodes = int(c[C_NODES])
             slice_end = nodes + SLICE_NODES if max_nodes is None else min(nodes + SLICE_NODES, max_nodes)
-            self._sync_links_in()
-            before_time, before_nodes, before_cands = time.perf_counter(), nodes, int(c[C_CANDIDATES])
-            code = self._call(slice_end, -1 if max_solutions is None else max_solutions)
-            after_time = time.perf_counter()
-            self._sync_links_out()
-            if self._report(before_cands, before_nodes, before_time, after_time, start, on_candidate):
+            before_cands = int(c[C_CANDIDATES])
+            code = self._call(slice_end, -1 if max_solutions is None else max_solutions, clock, start)
+            if self._report(before_cands, on_candidate):
                 return "solution_limit"
             if code == DONE:
                 return "complete"
             if code == SOLUTIONS:
                 return "solution_limit"
-            if code == NEED_STATE:
-                self._expand_states(int(c[C_NEED]))
-            elif code == GROW:
-                if grew_at == int(c[C_NODES]):
-                    raise RuntimeError("compiled search: growing the arrays made no room (a bug)")
-                grew_at = int(c[C_NODES])
+            if code == TIME:
+                return "time_limit"
+            if code == GROW:
+                if not self.need.any():
+                    raise RuntimeError("compiled search: the kernel asked for room it did not name (a bug)")
                 self._grow()
-            else:
-                grew_at = -1
 
-    def _report(self, first: int, nodes0: int, t0: float, t1: float, start: float,
-                on_candidate: Callable[[KernelCandidate], bool]) -> bool:
+    def _report(self, first: int, on_candidate: Callable[[KernelCandidate], bool]) -> bool:
         """Hand the candidates found since `first` over, in the order found (True: stop)."""
         c = self.counters
         n = int(c[C_CANDIDATES])
         if n == first:
             return False
-        span = max(1, int(c[C_NODES]) - nodes0)
         node_ids = self.c_node[first:n]
         steps, lengths = _plans(node_ids, self.n_parent, self.n_action, self.n_depth)
         names = self.names
-        for i, (node, found, index, (score, da, dc, ds), row, length) in enumerate(zip(
+        for node, found, index, (score, da, dc, ds, seconds), row, length in zip(
                 node_ids.tolist(), self.c_nodes[first:n].tolist(), self.c_index[first:n].tolist(),
-                self.c_values[first:n].tolist(), steps.tolist(), lengths.tolist())):
-            seconds = t0 - start + (t1 - t0) * min(1.0, (found - nodes0) / span)
+                self.c_values[first:n].tolist(), steps.tolist(), lengths.tolist()):
             cand = KernelCandidate(tuple([names[a] for a in row[:length]]), int(self.n_g[node]), found,
                                    score, (da, dc, ds), index, seconds)
             if on_candidate(cand):
@@ -427,10 +390,50 @@ class CompiledSearch:
         return False
 
 
+#: The arrays of each resource the kernels may ask to grow (`need`); `_start` arrays have one
+#: entry more than their resource's count.
+_RESOURCE_ARRAYS: dict[int, tuple[str, ...]] = {
+    R_NODES: ("n_parent", "n_action", "n_mid", "n_g", "n_depth", "heap_h", "heap_id"),
+    R_FLAT: ("flat_links",),
+    R_LINKS: ("link_mark", "step_mark", "summary_mark", "link_list"),
+    R_CANDS: ("c_node", "c_nodes", "c_index", "c_values"),
+    R_CACHE: (),
+    R_STATES: ("expanded", "is_goal", "succ_start", "succ_count", "seen", "path", "mids", "hg", "hp_state",
+               "hp_action", "hs_index"),
+    R_SUCC: ("s_action", "s_child", "s_human"),
+    R_HHEAP: ("heap_cost", "heap_counter", "heap_state"),
+    R_HSUM: ("sum_action_start", "sum_link_start", "sum_state_start"),
+    R_HACT: ("sum_action",),
+    R_HLINK: ("sum_link",),
+    R_HSTATE: ("sum_state",),
+}
+#: Per-state arrays whose new entries mean "unknown" as -1.
+_UNKNOWN_IS_MINUS_ONE = frozenset({"hg", "hp_action", "hs_index"})
+
+
+def _rows(masks: list[int], width: int) -> np.ndarray:
+    """Int bitsets as rows of `width` little-endian 64-bit words (one join, one buffer)."""
+    if not masks:
+        return np.zeros((1, width), dtype=np.uint64)
+    raw = b"".join([m.to_bytes(8 * width, "little") for m in masks])
+    return np.frombuffer(raw, dtype=np.uint64).reshape(len(masks), width).copy()
+
+
+def _starts(counts: np.ndarray) -> np.ndarray:
+    """Row starts of a ragged array from its row lengths (row i: flat[starts[i]:starts[i + 1]])."""
+    starts = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
+    return starts
+
+
+def _power_of_two(n: int) -> int:
+    return 1 << max(0, n - 1).bit_length()
+
+
 def _ragged_positions(sets: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """Per int bitset of `sets`, how many bits it has, and all their indices, set after set,
     each lowest first: one unpacking of the bitsets laid side by side as rows of bytes."""
-    width = (max(sets).bit_length() + 7) // 8  # the sets are non-negative: the widest is the largest
+    width = (max(sets, default=0).bit_length() + 7) // 8  # non-negative: the widest is the largest
     if width == 0:
         return np.zeros(len(sets), dtype=np.int64), np.zeros(0, dtype=np.int64)
     raw = np.frombuffer(b"".join(x.to_bytes(width, "little") for x in sets), dtype=np.uint8)
@@ -587,55 +590,56 @@ def _score(da, dc, ds, b0, b1, b2, cache_keys, cache_values, forest, counters): 
 
 
 @njit(cache=True)
-def _link_id(key, link_table, link_values, counters, new_links):  # pragma: no cover - compiled
-    """The id of packed link `key`, interning it (and recording it for the Python side) if new."""
-    slot = _slot(link_table, key)
-    if link_table[slot] == key:
-        return link_values[slot]
-    lid = counters[C_LINKS]
-    link_table[slot] = key
-    link_values[slot] = lid
-    counters[C_LINKS] = lid + 1
-    new_links[counters[C_NEW_LINKS]] = key
-    counters[C_NEW_LINKS] += 1
-    return lid
-
-
-@njit(cache=True)
-def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
-            a_cid, a_cost, pre_start, pre, add_start, add, static_start, static, goal_atoms, n_goal,
-            max_step_links, n_atoms, vocabulary, expanded, is_goal, succ_start, succ_count, seen, path, mids, s_action, s_child, s_human,
-            h_action_start, h_action, h_link_start, h_link, h_state_start, h_state,
+def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_mid, counters, need, best,
+            states, human, a_cid, a_cost, pre_start, pre, add_start, add, goal_atoms, n_goal,
+            max_step_links, n_atoms, vocabulary, seen, path, mids,
             n_parent, n_action, n_mid, n_g, n_depth, n_link_start, flat_links, heap_h, heap_id,
-            link_mark, step_mark, link_list, new_links, action_mark, action_list, producer_mark, producer,
-            link_table, link_values, e_action_start, e_action, e_link_start, e_link, e_action_of, e_link_of, e_states,
-            e_lengths, tol, words, b0, b1, b2, cache_keys, cache_values, forest,
+            link_mark, step_mark, link_list, action_mark, action_list, producer_mark, producer,
+            e_action_start, e_action, e_link_start, e_link, e_action_of, e_link_of, e_states,
+            e_lengths, tol, b0, b1, b2, cache_keys, cache_values, forest,
             c_node, c_nodes, c_index, c_values):  # pragma: no cover - compiled
-    """Expand nodes until the slice ends or the Python side is needed (see the module docstring).
+    """Expand nodes until the open list empties, a budget stops, an array must grow or the slice
+    ends (see the module docstring).
 
     A node is its row in the n_* arrays (node 0 is the root); its last step's links are
     flat_links[n_link_start[v]:n_link_start[v + 1]]. Per expansion one stamp marks the prefix's
-    states (`seen`, the loop check), canonical actions, links and atom producers."""
+    states (`seen`, the loop check), canonical actions, links and atom producers. A state met for
+    the first time is expanded here (`planner.compiled_states.expand_robot`, which runs M_H's
+    Dijkstra as far as its children need)."""
+    words = states[0]
+    expanded = states[10]
+    is_goal = states[11]
+    succ_start = states[12]
+    succ_count = states[13]
+    s_action = states[14]
+    s_child = states[15]
+    s_human = states[16]
+    link_table = human[23]
+    link_values = human[24]
+    h_action_start = human[16]
+    h_action = human[17]
+    h_link_start = human[18]
+    h_link = human[19]
+    h_state_start = human[20]
+    h_state = human[21]
     na = max(1, n_atoms)
-    cap_nodes = n_parent.shape[0]
-    cap_links = link_mark.shape[0]
-    cap_new = new_links.shape[0]
-    cap_flat = flat_links.shape[0]
     while counters[C_HEAP] > 0:
         if counters[C_NODES] >= slice_end:
             return SLICE
         top = heap_id[0]
         mid = n_mid[top]
         if not expanded[mid]:
-            counters[C_NEED] = mid
-            return NEED_STATE
+            code = expand_robot(mid, counters, need, deadline, *states, human)
+            if code != 0:
+                return -code if code < 0 else code
         branching = succ_count[mid]
         room = branching * (max_step_links + 1) + goal_atoms.shape[0] + 1
-        if (counters[C_GENERATED] + branching + 1 > cap_nodes or counters[C_LINKS] + room > cap_links
-                or counters[C_NEW_LINKS] + room > cap_new or n_link_start[counters[C_GENERATED]] + room > cap_flat
-                or counters[C_CANDIDATES] + 1 >= c_node.shape[0]
-                or 2 * (counters[C_LINKS] + room) > link_table.shape[0]
-                or 2 * (counters[C_CACHED] + branching + 2) > cache_keys.shape[0]):
+        short = _short(need, R_NODES, counters[C_GENERATED] + branching + 1, n_parent.shape[0])
+        short |= _short(need, R_LINKS, counters[C_LINKS] + room, link_mark.shape[0])
+        short |= _short(need, R_FLAT, n_link_start[counters[C_GENERATED]] + room, flat_links.shape[0])
+        short |= _short(need, R_CANDS, counters[C_CANDIDATES] + 2, c_node.shape[0])
+        short |= _short(need, R_CACHE, counters[C_CACHED] + branching + 2, cache_keys.shape[0] // 2)
+        if short:
             return GROW
         _heap_pop(heap_h, heap_id, counters[C_HEAP])
         counters[C_HEAP] -= 1
@@ -679,7 +683,7 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
             for j in range(n_goal):  # each goal atom from its latest producer, else init
                 atom = goal_atoms[j]
                 p = producer[atom] if producer_mark[atom] == stamp else INIT
-                lid = _link_id((p * na + atom) * vocabulary + GOAL, link_table, link_values, counters, new_links)
+                lid = link_id((p * na + atom) * vocabulary + GOAL, link_table, link_values, counters)
                 step_mark[lid] = goal_stamp
             n_goal_links = n_goal
             total_links = n_links + n_goal_links
@@ -698,7 +702,7 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
                 inter = 0
                 for j in range(e_link_start[r], e_link_start[r + 1]):
                     lid = e_link[j]
-                    if lid < cap_links and (link_mark[lid] == stamp or step_mark[lid] == goal_stamp):
+                    if link_mark[lid] == stamp or step_mark[lid] == goal_stamp:
                         inter += 1
                 count = e_link_start[r + 1] - e_link_start[r]
                 dc = 0.0 if (total_links == 0 and count == 0) else 1.0 - inter / (total_links + count - inter)
@@ -707,13 +711,13 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
                 m = e_lengths[i]
                 if depth >= m:
                     total = float(depth - m)
-                    short = m
+                    short_n = m
                     longest = depth
                 else:
                     total = float(m - depth)
-                    short = depth
+                    short_n = depth
                     longest = m
-                for j in range(short):
+                for j in range(short_n):
                     a_s = mids[j]
                     b_s = e_states[i, j]
                     inter = 0
@@ -738,6 +742,7 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
             c_values[k, 1] = bda
             c_values[k, 2] = bdc
             c_values[k, 3] = bds
+            c_values[k, 4] = _now() - t_start
             counters[C_CANDIDATES] = k + 1
             improved = score > best[0]
             if improved:
@@ -760,20 +765,14 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
             counters[C_CHILD_STAMP] = child_stamp
             cid = a_cid[a]
             node = counters[C_GENERATED]
-            # the new step's links: static preconditions from init, fluent ones from their producer
+            # the new step's links: each precondition from its latest producer on the prefix, else
+            # init (static atoms have no producer: `FeatureSpace.step_links` of their init links)
             f = n_link_start[node]
             new_in_step = 0
-            for j in range(static_start[a], static_start[a + 1]):
-                lid = static[j]
-                flat_links[f] = lid
-                f += 1
-                step_mark[lid] = child_stamp
-                if link_mark[lid] != stamp:
-                    new_in_step += 1
             for j in range(pre_start[a], pre_start[a + 1]):
                 atom = pre[j]
                 p = producer[atom] if producer_mark[atom] == stamp else INIT
-                lid = _link_id((p * na + atom) * vocabulary + cid, link_table, link_values, counters, new_links)
+                lid = link_id((p * na + atom) * vocabulary + cid, link_table, link_values, counters)
                 flat_links[f] = lid
                 f += 1
                 step_mark[lid] = child_stamp
@@ -797,7 +796,7 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
                     inter = 0
                     for j in range(h_link_start[hs], h_link_start[hs + 1]):
                         lid = h_link[j]
-                        if lid < cap_links and (link_mark[lid] == stamp or step_mark[lid] == child_stamp):
+                        if link_mark[lid] == stamp or step_mark[lid] == child_stamp:
                             inter += 1
                     dc = 1.0 - inter / (child_links + hl - inter)
                 else:
@@ -806,15 +805,15 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
                 m = h_state_start[hs + 1] - s0
                 if length >= m:
                     total = float(length - m)
-                    short = m
+                    short_n = m
                     n_long = length
                 else:
                     total = float(m - length)
-                    short = length
+                    short_n = length
                     n_long = m
-                for j in range(short if short < depth else depth):
+                for j in range(short_n if short_n < depth else depth):
                     total += _pair(words, mids[j], h_state[s0 + j])
-                if short > depth:  # the child's own state s_{k+1} against t_{k+1}
+                if short_n > depth:  # the child's own state s_{k+1} against t_{k+1}
                     total += _pair(words, cmid, h_state[s0 + depth])
                 ds = total / n_long
                 h = _score(da, dc, ds, b0, b1, b2, cache_keys, cache_values, forest, counters)
@@ -826,7 +825,6 @@ def _kernel(slice_end, max_solutions, max_cost, root_mid, counters, best,
             counters[C_GENERATED] = node + 1
             _heap_push(heap_h, heap_id, counters[C_HEAP], -h + 0.0, node)
             counters[C_HEAP] += 1
-        if improved:
+        if improved and stream:
             return IMPROVED
     return DONE
-

@@ -318,9 +318,7 @@ class _Tables:
         self.robot, self.space = robot, space
         self.scorer = _Scorer(problem.model)
         self.humans = HumanPaths(space, human, deadline)
-        self.expected = ExpectedSet([
-            space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan], goal=True)
-            for plan in problem.expected_plans])
+        self.expected = expected_set(problem)
         self.closest_plan = closest_to(space, self.expected)
         self.unreachable_key = self.scorer.key(UNREACHABLE_FEATURES)
         self.root_mid = space.state_id(robot.init)
@@ -348,6 +346,14 @@ class _Tables:
         return out
 
 
+def expected_set(problem: SearchInput) -> ExpectedSet:
+    """E(P_H) summarised in the input's `FeatureSpace`, as the candidates are scored against it."""
+    space, human = problem.space, problem.human
+    return ExpectedSet([
+        space.summarize(human, plan, [space.human_ids[human.action_index[s]] for s in plan], goal=True)
+        for plan in problem.expected_plans])
+
+
 def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
             on_improvement: Callable[[Candidate], None] | None, observe: Observer | None,
             compiled: bool) -> ReconcileResult:
@@ -358,9 +364,10 @@ def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
     start = time.perf_counter()
     deadline = None if budget.time_limit is None else start + budget.time_limit
     robot = problem.robot
+    if (compiled and observe is None and compiled_search.supports(problem.model)
+            and robot.init == problem.human.init):
+        return _search_compiled(problem, max_cost, budget, on_improvement, start, deadline)
     tables = _Tables(problem, deadline)
-    if compiled and observe is None and compiled_search.supports(problem.model):
-        return _search_compiled(problem, tables, max_cost, budget, on_improvement, start, deadline)
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
     best_score = -math.inf
@@ -406,15 +413,17 @@ def _search(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
             push_children(node, succ, mids, steps)
     except OutOfTime:
         status = "time_limit"
-    return _result(problem, tables, status, candidates, improvements, nodes, len(store) - 1, max_cost, start)
+    return _result(problem, status, candidates, improvements, nodes, len(store) - 1, max_cost, start,
+                   tables.scorer.rows, len(tables.expected))
 
 
-def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budget: ReconcileBudget,
+def _search_compiled(problem: SearchInput, max_cost: int, budget: ReconcileBudget,
                      on_improvement: Callable[[Candidate], None] | None, start: float,
                      deadline: float | None) -> ReconcileResult:
     """The same search, its loop in `planner.compiled_search` (see there for what departs)."""
+    expected = expected_set(problem)
     search = compiled_search.CompiledSearch(problem.robot, problem.human, problem.space, problem.model,
-                                            tables.expected, tables.humans, max_cost, tables.gen)
+                                            expected, max_cost, stream=on_improvement is not None)
     # The first call in a process loads the compiled loop from numba's cache (milliseconds; the
     # cache is filled by `make install`, planner/warmup.py): inside the time limit like the rest.
     search.load()
@@ -438,14 +447,11 @@ def _search_compiled(problem: SearchInput, tables: _Tables, max_cost: int, budge
     if max_solutions == 0:
         status = "solution_limit"
     else:
-        try:
-            status = search.run(max_nodes=budget.max_nodes, max_solutions=max_solutions, deadline=deadline,
-                                start=start, on_candidate=found)  # type: ignore[assignment]
-        except OutOfTime:
-            status = "time_limit"
-    tables.scorer.rows += int(search.counters[compiled_search.C_ROWS])
-    return _result(problem, tables, status, candidates, improvements, int(search.counters[compiled_search.C_NODES]),
-                   int(search.counters[compiled_search.C_GENERATED]) - 1, max_cost, start)
+        status = search.run(max_nodes=budget.max_nodes, max_solutions=max_solutions, deadline=deadline,
+                            start=start, on_candidate=found)  # type: ignore[assignment]
+    return _result(problem, status, candidates, improvements, int(search.counters[compiled_search.C_NODES]),
+                   int(search.counters[compiled_search.C_GENERATED]) - 1, max_cost, start,
+                   int(search.counters[compiled_search.C_ROWS]), len(expected))
 
 
 def _prefix_of(node: _Node) -> tuple[list[int], list[tuple[int, int]]]:
@@ -576,16 +582,16 @@ def _child_pusher(tables: _Tables, max_cost: int, open_list: list[int], store: l
     return push
 
 
-def _result(problem: SearchInput, tables: _Tables, status: Status, candidates: list[Candidate],
+def _result(problem: SearchInput, status: Status, candidates: list[Candidate],
             improvements: list[Candidate], nodes: int, generated: int, max_cost: int,
-            start: float) -> ReconcileResult:
+            start: float, model_rows: int, expected_count: int) -> ReconcileResult:
     """The candidates ranked most explicable first (score desc, cost asc, found first)."""
     ranked = sorted(range(len(candidates)), key=lambda i: (-candidates[i].score, candidates[i].cost, i))
     return ReconcileResult(
         status=status, candidates=tuple(candidates[i] for i in ranked), improvements=tuple(improvements),
-        nodes=nodes, generated=generated, model_rows=tables.scorer.rows,
+        nodes=nodes, generated=generated, model_rows=model_rows,
         seconds=time.perf_counter() - start, max_cost=max_cost,
-        expected_count=len(tables.expected), expected_complete=problem.expected_complete)
+        expected_count=expected_count, expected_complete=problem.expected_complete)
 
 
 def score_plan(problem: SearchInput, steps: Sequence[str]) -> PlanScore:
