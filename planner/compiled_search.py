@@ -481,7 +481,7 @@ def _before(h1, i1, h2, i2):  # pragma: no cover - compiled
     return h1 < h2 or (h1 == h2 and i1 < i2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _heap_push(heap_h, heap_id, size, h, node):  # pragma: no cover - compiled
     i = size
     while i > 0:
@@ -496,7 +496,7 @@ def _heap_push(heap_h, heap_id, size, h, node):  # pragma: no cover - compiled
     heap_id[i] = node
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _heap_pop(heap_h, heap_id, size):  # pragma: no cover - compiled
     """Remove the top; `size` is the size before the pop."""
     size -= 1
@@ -538,7 +538,7 @@ def _plans(node_ids, n_parent, n_action, n_depth):  # pragma: no cover - compile
     return out, lengths
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _slot(keys, key):  # pragma: no cover - compiled
     """Linear probing: the slot holding `key`, or the empty slot where it belongs."""
     mask = keys.shape[0] - 1
@@ -566,12 +566,27 @@ def _rehashed(keys: np.ndarray, values: np.ndarray, size: int) -> tuple[np.ndarr
     return new_keys, new_values
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _bisect_left(a, x):  # pragma: no cover - compiled
+    """`bisect.bisect_left` (`np.searchsorted(..., "left")`, which as a call on a scalar costs an
+    array's reference counts each time): the first index whose entry is >= x."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        m = (lo + hi) >> 1
+        if a[m] < x:
+            lo = m + 1
+        else:
+            hi = m
+    return lo
+
+
+@njit(cache=True, inline="always")
 def _score(da, dc, ds, b0, b1, b2, cache_keys, cache_values, forest, counters):  # pragma: no cover - compiled
     """Exp per tree cell (`_Scorer.key`), evaluated on a miss as `_Scorer.fill` does."""
-    i0 = np.searchsorted(b0, da)
-    i1 = np.searchsorted(b1, dc)
-    i2 = np.searchsorted(b2, ds)
+    i0 = _bisect_left(b0, da)
+    i1 = _bisect_left(b1, dc)
+    i2 = _bisect_left(b2, ds)
     code = (i0 * (b1.shape[0] + 1) + i1) * (b2.shape[0] + 1) + i2
     slot = _slot(cache_keys, code)
     if cache_keys[slot] == code:
@@ -606,22 +621,13 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
     states (`seen`, the loop check), canonical actions, links and atom producers. A state met for
     the first time is expanded here (`planner.compiled_states.expand_robot`, which runs M_H's
     Dijkstra as far as its children need)."""
-    words = states[0]
-    expanded = states[10]
-    is_goal = states[11]
-    succ_start = states[12]
-    succ_count = states[13]
-    s_action = states[14]
-    s_child = states[15]
-    s_human = states[16]
-    link_table = human[23]
-    link_values = human[24]
-    h_action_start = human[16]
-    h_action = human[17]
-    h_link_start = human[18]
-    h_link = human[19]
-    h_state_start = human[20]
-    h_state = human[21]
+    # Calls that pass arrays cost an atomic reference count per array (in and out): the
+    # per-state functions are inlined, so their arguments are unpacked once per kernel call.
+    (words, st_table, fluent, r_static, r_pre, r_neg, r_del, r_add, goal_pos, goal_neg, expanded, is_goal,
+     succ_start, succ_count, s_action, s_child, s_human) = states
+    (h_static, h_pre, h_neg, h_del, h_add, h_cost, h_cid, hpre_start, hpre, hg, hp_state, hp_action, hs_index,
+     heap_cost, heap_counter, heap_state, h_action_start, h_action, h_link_start, h_link, h_state_start,
+     h_state, summary_mark, link_table, link_values, _n_atoms, _vocabulary, init_producer) = human
     na = max(1, n_atoms)
     while counters[C_HEAP] > 0:
         if counters[C_NODES] >= slice_end:
@@ -629,7 +635,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
         top = heap_id[0]
         mid = n_mid[top]
         if not expanded[mid]:
-            code = expand_robot(mid, counters, need, deadline, *states, human)
+            code = expand_robot(mid, counters, need, deadline, states, human)
             if code != 0:
                 return -code if code < 0 else code
         branching = succ_count[mid]

@@ -62,7 +62,7 @@ def _short(need, resource, required, capacity):  # pragma: no cover - compiled
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _slot_of(row, st_words, st_table):  # pragma: no cover - compiled
     """The table slot holding the id of masked state `row`, or the empty slot where it belongs."""
     h = np.uint64(0x9E3779B97F4A7C15)
@@ -85,7 +85,7 @@ def _slot_of(row, st_words, st_table):  # pragma: no cover - compiled
         i = (i + 1) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def intern(row, st_words, st_table, counters):  # pragma: no cover - compiled
     """The id of masked state `row`, the next id if new (room checked by the caller)."""
     i = _slot_of(row, st_words, st_table)
@@ -107,7 +107,7 @@ def seed(st_words, st_table, count):  # pragma: no cover - compiled
         st_table[_slot_of(st_words[sid], st_words, st_table)] = sid
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def link_id(key, link_table, link_values, counters):  # pragma: no cover - compiled
     """The id of packed link `key`, interning it with the next id if new (room checked)."""
     mask = link_table.shape[0] - 1
@@ -138,13 +138,16 @@ def _has(rows, r, atom):  # pragma: no cover - compiled
     return (rows[r, atom >> 6] >> np.uint64(atom & 63)) & np.uint64(1) != 0
 
 
-@njit(cache=True)
-def expand_robot(mid, counters, need, deadline, st_words, st_table, fluent, r_static, r_pre, r_neg, r_del,
-                 r_add, goal_pos, goal_neg, expanded, is_goal, succ_start, succ_count, s_action, s_child,
-                 s_human, human):  # pragma: no cover - compiled
+@njit(cache=True, inline="always")
+def expand_robot(mid, counters, need, deadline, states, human):  # pragma: no cover - compiled
     """Successor entries of masked state `mid` (action, child id, M_H summary index), in
     ascending action order, and its goal test; 0 when done, else GROW or TIME (nothing marked
-    expanded then: the call is repeated)."""
+    expanded then: the call is repeated). `states` and `human` are the tuples the search's
+    kernel takes (planner.compiled_search.CompiledSearch._call): Python compiles a call of more
+    than 30 arguments as one with *args, which numba cannot inline."""
+    (st_words, st_table, fluent, r_static, r_pre, r_neg, r_del, r_add, goal_pos, goal_neg, expanded, is_goal,
+     succ_start, succ_count, s_action, s_child, s_human) = states
+    hs_index = human[12]
     n_actions = r_pre.shape[0]
     width = st_words.shape[1]
     start = counters[C_SUCC]
@@ -165,9 +168,11 @@ def expand_robot(mid, counters, need, deadline, st_words, st_table, fluent, r_st
         s_child[k] = intern(child, st_words, st_table, counters)
         k += 1
     for e in range(start, k):
-        hs = human_summary(s_child[e], counters, need, deadline, st_words, st_table, fluent, *human)
-        if hs < UNREACHABLE:
-            return hs  # GROW or TIME, as a negative code
+        hs = hs_index[s_child[e]]
+        if hs < 0:  # not settled yet
+            hs = human_summary(s_child[e], counters, need, deadline, st_words, st_table, fluent, human)
+            if hs < UNREACHABLE:
+                return hs  # GROW or TIME, as a negative code
         s_human[e] = hs
     goal = True
     for w in range(width):
@@ -181,16 +186,15 @@ def expand_robot(mid, counters, need, deadline, st_words, st_table, fluent, r_st
     return 0
 
 
-@njit(cache=True)
-def human_summary(target, counters, need, deadline, st_words, st_table, fluent, h_static, h_pre, h_neg,
-                  h_del, h_add, h_cost, h_cid, hpre_start, hpre, hg, hp_state, hp_action, hs_index,
-                  heap_cost, heap_counter, heap_state, sum_action_start, sum_action, sum_link_start,
-                  sum_link, sum_state_start, sum_state, mark, link_table, link_values, n_atoms,
-                  vocabulary, init_producer):  # pragma: no cover - compiled
+@njit(cache=True, inline="always")
+def human_summary(target, counters, need, deadline, st_words, st_table, fluent, human):  # pragma: no cover - compiled
     """The index of `target`'s M_H summary (`HumanPaths.get`), UNREACHABLE, or -GROW / -TIME.
 
     Per state: hg = g (-1: not reached), (hp_state, hp_action) its Dijkstra parent (-1 at I),
     hs_index its summary (-1: not settled). Summary i is sum_*[sum_*_start[i]:sum_*_start[i+1]]."""
+    (h_static, h_pre, h_neg, h_del, h_add, h_cost, h_cid, hpre_start, hpre, hg, hp_state, hp_action, hs_index,
+     heap_cost, heap_counter, heap_state, sum_action_start, sum_action, sum_link_start, sum_link, sum_state_start,
+     sum_state, mark, link_table, link_values, n_atoms, vocabulary, init_producer) = human
     if hs_index[target] >= 0:
         return hs_index[target]
     if counters[C_HEXHAUSTED]:
@@ -311,7 +315,7 @@ def _hbefore(c1, k1, c2, k2):  # pragma: no cover - compiled
     return c1 < c2 or (c1 == c2 and k1 < k2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hpush(heap_cost, heap_counter, heap_state, size, cost, counter, state):  # pragma: no cover - compiled
     i = size
     while i > 0:
@@ -328,7 +332,7 @@ def _hpush(heap_cost, heap_counter, heap_state, size, cost, counter, state):  # 
     heap_state[i] = state
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hpop(heap_cost, heap_counter, heap_state, size):  # pragma: no cover - compiled
     """Remove the top; `size` is the size before the pop."""
     size -= 1
