@@ -140,6 +140,19 @@ class CompiledModel:
             object.__setattr__(self, "_cell_boundaries", cached)
         return cached
 
+    def cell_boundary_arrays(self) -> tuple[np.ndarray, ...] | None:
+        """`cell_boundaries` as float64 arrays (what the compiled search reads), made once."""
+        cached = self.__dict__.get("_cell_boundary_arrays")
+        if cached is None:
+            bounds = self.cell_boundaries()
+            if bounds is None:
+                return None
+            cached = tuple(np.asarray(b, dtype=np.float64) for b in bounds)
+            for b in cached:
+                b.flags.writeable = False
+            object.__setattr__(self, "_cell_boundary_arrays", cached)
+        return cached
+
     def _compute_cell_boundaries(self) -> tuple[tuple[float, ...], ...]:
         inner = self.left != np.arange(self.left.size)
         out = []

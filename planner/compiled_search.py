@@ -45,7 +45,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import chain
 
 import numpy as np
 from numba import njit
@@ -81,7 +80,7 @@ from planner.compiled_states import (
 from planner.distances import COMPOSITE_TIE_TOLERANCE, GOAL, INIT, LINK_ATOM_SHIFT, LINK_PRODUCER_SHIFT
 from planner.incremental import ExpectedSet, FeatureSpace, to_words
 from planner.search.kernels import _now
-from planner.task import Task, iter_bits
+from planner.task import GroundAction, Task, iter_bits
 
 #: Expansions per kernel call at most: the Python side checks the deadline between calls.
 SLICE_NODES = 1024
@@ -159,26 +158,21 @@ class CompiledSearch:
         self.goal_neg = to_words(robot.goal_neg, width)
         # per robot action: its masks as word rows, canonical id, cost, precondition and add atoms
         ra = robot.actions
-        self.r_pre, self.r_neg, self.r_del, self.r_add = (
-            _rows([getattr(a, f) for a in ra], width) for f in ("pre_pos", "pre_neg", "delete", "add"))
+        self.r_pre, self.r_neg, self.r_del, self.r_add = _action_rows(ra, width)
         self.a_cid = np.asarray(space.robot_ids or (0,), dtype=np.int64)
         self.a_cost = np.asarray([a.cost for a in ra] or [0], dtype=np.int64)
-        pre_counts, self.pre = _ragged_positions([a.pre_pos for a in ra])
-        self.pre_start = _starts(pre_counts)
-        add_counts, self.add = _ragged_positions([a.add for a in ra])
-        self.add_start = _starts(add_counts)
-        self.max_step_links = int(pre_counts.max()) if len(ra) else 0
+        self.pre_start, self.pre = _row_atoms(self.r_pre)
+        self.add_start, self.add = _row_atoms(self.r_add)
+        self.max_step_links = int(np.diff(self.pre_start).max(initial=0))
         self.goal_atoms = np.asarray(list(iter_bits(robot.goal_pos)) or [0], dtype=np.int64)
         self.n_goal = robot.goal_pos.bit_count()
         # per human action, the same (M_H's Dijkstra: planner.compiled_states)
         ha = human.actions
-        h_pre, h_neg, h_del, h_add = (
-            _rows([getattr(a, f) for a in ha], width) for f in ("pre_pos", "pre_neg", "delete", "add"))
+        h_pre, h_neg, h_del, h_add = _action_rows(ha, width)
         h_cost = np.asarray([a.cost for a in ha] or [0], dtype=np.int64)
         h_cid = np.asarray(space.human_ids or (0,), dtype=np.int64)
-        hpre_counts, hpre = _ragged_positions([a.pre_pos for a in ha])
         self._human_actions = (to_words(human.init & ~fluent, width), h_pre, h_neg, h_del, h_add, h_cost, h_cid,
-                               _starts(hpre_counts), hpre)
+                               *_row_atoms(h_pre))
         # E(P_H): distinct action sets and link sets as id lists, and each plan's states
         e = expected
         self.e_action_start, self.e_action = _ragged([list(iter_bits(a)) for a in _distinct(p.actions for p in e.plans)])
@@ -187,9 +181,9 @@ class CompiledSearch:
         self.e_states, self.e_lengths = e.states, e.lengths
         # the model
         self.forest = model.forest_arguments()
-        bounds = model.cell_boundaries()
+        bounds = model.cell_boundary_arrays()
         assert bounds is not None
-        self.b0, self.b1, self.b2 = (np.asarray(b, dtype=np.float64) for b in bounds)
+        self.b0, self.b1, self.b2 = bounds
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.need = np.zeros(N_RESOURCES, dtype=np.int64)
         # hash tables (numba's typed dictionaries cost seconds to set up in every process), each
@@ -411,12 +405,24 @@ _RESOURCE_ARRAYS: dict[int, tuple[str, ...]] = {
 _UNKNOWN_IS_MINUS_ONE = frozenset({"hg", "hp_action", "hs_index"})
 
 
-def _rows(masks: list[int], width: int) -> np.ndarray:
-    """Int bitsets as rows of `width` little-endian 64-bit words (one join, one buffer)."""
-    if not masks:
-        return np.zeros((1, width), dtype=np.uint64)
-    raw = b"".join([m.to_bytes(8 * width, "little") for m in masks])
-    return np.frombuffer(raw, dtype=np.uint64).reshape(len(masks), width).copy()
+def _action_rows(actions: tuple[GroundAction, ...], width: int) -> tuple[np.ndarray, ...]:
+    """The actions' pre_pos, pre_neg, delete and add masks, each as rows of `width` little-endian
+    64-bit words (one join and one buffer for all four: per-mask conversions cost more than the
+    rest of a small search's set-up)."""
+    if not actions:  # no rows: nothing applies
+        return tuple(np.zeros((0, width), dtype=np.uint64) for _ in range(4))
+    n = 8 * width
+    raw = b"".join([b for a in actions for b in (a.pre_pos.to_bytes(n, "little"), a.pre_neg.to_bytes(n, "little"),
+                                                 a.delete.to_bytes(n, "little"), a.add.to_bytes(n, "little"))])
+    rows = np.frombuffer(raw, dtype=np.uint64).reshape(len(actions), 4, width)
+    return tuple(np.ascontiguousarray(rows[:, k]) for k in range(4))
+
+
+def _row_atoms(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of words, the indices of its set bits, lowest first, as (starts, flat)."""
+    bits = np.unpackbits(rows.view(np.uint8), axis=1, bitorder="little")
+    which, atoms = np.nonzero(bits)
+    return _starts(np.bincount(which, minlength=rows.shape[0])), atoms.astype(np.int64)
 
 
 def _starts(counts: np.ndarray) -> np.ndarray:
@@ -428,24 +434,6 @@ def _starts(counts: np.ndarray) -> np.ndarray:
 
 def _power_of_two(n: int) -> int:
     return 1 << max(0, n - 1).bit_length()
-
-
-def _ragged_positions(sets: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Per int bitset of `sets`, how many bits it has, and all their indices, set after set,
-    each lowest first: one unpacking of the bitsets laid side by side as rows of bytes."""
-    width = (max(sets, default=0).bit_length() + 7) // 8  # non-negative: the widest is the largest
-    if width == 0:
-        return np.zeros(len(sets), dtype=np.int64), np.zeros(0, dtype=np.int64)
-    raw = np.frombuffer(b"".join(x.to_bytes(width, "little") for x in sets), dtype=np.uint8)
-    rows, columns = np.nonzero(np.unpackbits(raw.reshape(len(sets), width), axis=1, bitorder="little"))
-    return np.bincount(rows, minlength=len(sets)).astype(np.int64), columns.astype(np.int64)
-
-
-def _ragged_tuples(rows: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
-    """Per tuple of `rows` its length, and all their items, row after row."""
-    lengths = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
-    values = np.fromiter(chain.from_iterable(rows), dtype=np.int64, count=int(lengths.sum()))
-    return lengths, values
 
 
 def _distinct(values):  # type: ignore[no-untyped-def]
