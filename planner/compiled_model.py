@@ -39,6 +39,10 @@ Kind = Literal["ridge", "tree", "forest", "adaboost"]
 FOREST_BLOCK = 8
 
 
+#: Intervals of [0, 1] per feature in `CompiledModel.cell_grid_starts`.
+CELL_GRID = 4096
+
+
 @dataclass(frozen=True, eq=False)
 class CompiledModel:
     """A fitted regressor as arrays. Build it with `compile_model`; call `predict` on (n, k) rows.
@@ -151,6 +155,19 @@ class CompiledModel:
             for b in cached:
                 b.flags.writeable = False
             object.__setattr__(self, "_cell_boundary_arrays", cached)
+        return cached
+
+    def cell_grid_starts(self) -> tuple[np.ndarray, ...] | None:
+        """Per feature, `bisect_left(bounds, g / CELL_GRID)` for g = 0..CELL_GRID: where a search
+        for a feature in [0, 1] may start and end (see `planner.compiled_search._cell_index`)."""
+        cached = self.__dict__.get("_cell_grid_starts")
+        if cached is None:
+            bounds = self.cell_boundary_arrays()
+            if bounds is None:
+                return None
+            points = np.arange(CELL_GRID + 1, dtype=np.float64) / CELL_GRID
+            cached = tuple(np.searchsorted(b, points, side="left").astype(np.int64) for b in bounds)
+            object.__setattr__(self, "_cell_grid_starts", cached)
         return cached
 
     def _compute_cell_boundaries(self) -> tuple[tuple[float, ...], ...]:

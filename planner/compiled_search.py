@@ -184,13 +184,14 @@ class CompiledSearch:
         bounds = model.cell_boundary_arrays()
         assert bounds is not None
         self.b0, self.b1, self.b2 = bounds
+        self.grids = model.cell_grid_starts()
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.need = np.zeros(N_RESOURCES, dtype=np.int64)
         # hash tables (numba's typed dictionaries cost seconds to set up in every process), each
         # at least twice the size of the id arrays it indexes: score per tree cell; link id per
         # packed link key (seeded with the links the FeatureSpace has, E(P_H)'s); masked states
-        self.cache_keys = np.full(2048, EMPTY, dtype=np.int64)
-        self.cache_values = np.zeros(2048, dtype=np.float64)
+        self.cache_keys = np.full(8192, EMPTY, dtype=np.int64)
+        self.cache_values = np.zeros(8192, dtype=np.float64)
         keys = space.link_keys
         links = _power_of_two(max(1024, 2 * len(keys)))
         self.link_table = np.full(2 * links, EMPTY, dtype=np.int64)
@@ -331,7 +332,7 @@ class CompiledSearch:
             self.action_list, self.producer_mark, self.producer,
             self.e_action_start, self.e_action, self.e_link_start, self.e_link, self.e_action_of,
             self.e_link_of, self.e_states, self.e_lengths, COMPOSITE_TIE_TOLERANCE,
-            self.b0, self.b1, self.b2, self.cache_keys, self.cache_values, self.forest,
+            self.b0, self.b1, self.b2, self.grids, self.cache_keys, self.cache_values, self.forest,
             self.c_node, self.c_nodes, self.c_index, self.c_values)
 
     def load(self) -> None:
@@ -555,11 +556,10 @@ def _rehashed(keys: np.ndarray, values: np.ndarray, size: int) -> tuple[np.ndarr
 
 
 @njit(cache=True, inline="always")
-def _bisect_left(a, x):  # pragma: no cover - compiled
-    """`bisect.bisect_left` (`np.searchsorted(..., "left")`, which as a call on a scalar costs an
-    array's reference counts each time): the first index whose entry is >= x."""
-    lo = 0
-    hi = a.shape[0]
+def _bisect_left(a, x, lo, hi):  # pragma: no cover - compiled
+    """`bisect.bisect_left(a, x, lo, hi)` (`np.searchsorted(..., "left")`, which as a call on a
+    scalar costs an array's reference counts each time): the first index whose entry is >= x,
+    given that it lies in [lo, hi]."""
     while lo < hi:
         m = (lo + hi) >> 1
         if a[m] < x:
@@ -570,11 +570,24 @@ def _bisect_left(a, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
-def _score(da, dc, ds, b0, b1, b2, cache_keys, cache_values, forest, counters):  # pragma: no cover - compiled
+def _cell_index(bounds, grid, x):  # pragma: no cover - compiled
+    """`bisect_left(bounds, x)`, narrowed by `grid` (`CompiledModel.cell_grid_starts`) for x in
+    [0, 1], where the features lie: with g = floor(x * n), every bound below `grid[g - 1]` is
+    below (g - 1) / n <= x and every bound from `grid[g + 1]` on is >= (g + 1) / n > x (one
+    interval of slack on each side absorbs the rounding of x * n), so the answer lies between."""
+    n = grid.shape[0] - 1
+    if x >= 0.0 and x <= 1.0:
+        g = int(x * n)
+        return _bisect_left(bounds, x, grid[max(g - 1, 0)], grid[min(g + 1, n)])
+    return _bisect_left(bounds, x, 0, bounds.shape[0])
+
+
+@njit(cache=True, inline="always")
+def _score(da, dc, ds, b0, b1, b2, grids, cache_keys, cache_values, forest, counters):  # pragma: no cover - compiled
     """Exp per tree cell (`_Scorer.key`), evaluated on a miss as `_Scorer.fill` does."""
-    i0 = _bisect_left(b0, da)
-    i1 = _bisect_left(b1, dc)
-    i2 = _bisect_left(b2, ds)
+    i0 = _cell_index(b0, grids[0], da)
+    i1 = _cell_index(b1, grids[1], dc)
+    i2 = _cell_index(b2, grids[2], ds)
     code = (i0 * (b1.shape[0] + 1) + i1) * (b2.shape[0] + 1) + i2
     slot = _slot(cache_keys, code)
     if cache_keys[slot] == code:
@@ -599,7 +612,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
             n_parent, n_action, n_mid, n_g, n_depth, n_link_start, flat_links, heap_h, heap_id,
             link_mark, step_mark, link_list, action_mark, action_list, producer_mark, producer,
             e_action_start, e_action, e_link_start, e_link, e_action_of, e_link_of, e_states,
-            e_lengths, tol, b0, b1, b2, cache_keys, cache_values, forest,
+            e_lengths, tol, b0, b1, b2, grids, cache_keys, cache_values, forest,
             c_node, c_nodes, c_index, c_values):  # pragma: no cover - compiled
     """Expand nodes until the open list empties, a budget stops, an array must grow or the slice
     ends (see the module docstring).
@@ -727,7 +740,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                     best_i = i
                     bda, bdc, bds = da, dc, ds
                     limit = composite - tol
-            score = _score(bda, bdc, bds, b0, b1, b2, cache_keys, cache_values, forest, counters)
+            score = _score(bda, bdc, bds, b0, b1, b2, grids, cache_keys, cache_values, forest, counters)
             k = counters[C_CANDIDATES]
             c_node[k] = top
             c_nodes[k] = counters[C_NODES]
@@ -775,7 +788,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
             n_link_start[node + 1] = f
             hs = s_human[e]
             if hs < 0:  # M_H cannot reach the state: UNREACHABLE_FEATURES
-                h = _score(1.0, 1.0, 1.0, b0, b1, b2, cache_keys, cache_values, forest, counters)
+                h = _score(1.0, 1.0, 1.0, b0, b1, b2, grids, cache_keys, cache_values, forest, counters)
             else:
                 child_actions = n_actions + (1 if action_mark[cid] != stamp else 0)
                 inter = 0
@@ -810,7 +823,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                 if short_n > depth:  # the child's own state s_{k+1} against t_{k+1}
                     total += _pair(words, cmid, h_state[s0 + depth])
                 ds = total / n_long
-                h = _score(da, dc, ds, b0, b1, b2, cache_keys, cache_values, forest, counters)
+                h = _score(da, dc, ds, b0, b1, b2, grids, cache_keys, cache_values, forest, counters)
             n_parent[node] = top
             n_action[node] = a
             n_mid[node] = cmid
