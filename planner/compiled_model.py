@@ -308,7 +308,7 @@ def _compact(left: np.ndarray, right: np.ndarray, feature: np.ndarray, threshold
     return np.ascontiguousarray(compact), np.ascontiguousarray(value[order])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _leaf(x, node, packed, threshold):  # pragma: no cover - compiled
     """Descend one tree from `node` as scikit-learn does: float32(x[f]) <= threshold goes left
     (NaN: where the split sends missing values)."""
@@ -356,54 +356,63 @@ def _forest_mean(X, thresholds, links, compact_value, threshold, value, roots, b
     which follows `missing_go_to_left`.
     """
     out = np.empty(X.shape[0])
-    n_trees = roots.shape[0]
-    blocks = block_depth.shape[0]
     x = np.empty(X.shape[1], dtype=np.float32)
     for i in range(X.shape[0]):
-        finite = True
-        for f in range(X.shape[1]):
-            x[f] = np.float32(X[i, f])
-            finite &= np.isfinite(x[f])
-        total = 0.0
-        if not finite:
-            for t in range(n_trees):
-                total += value[_leaf(X[i], roots[t], packed, threshold)]
-            out[i] = total / n_trees
-            continue
-        for b in range(blocks):
-            t = 8 * b
-            n0 = roots[t]
-            n1 = roots[t + 1]
-            n2 = roots[t + 2]
-            n3 = roots[t + 3]
-            n4 = roots[t + 4]
-            n5 = roots[t + 5]
-            n6 = roots[t + 6]
-            n7 = roots[t + 7]
-            for _ in range(block_depth[b]):
-                n0 = _step(n0, x, thresholds, links, shift)
-                n1 = _step(n1, x, thresholds, links, shift)
-                n2 = _step(n2, x, thresholds, links, shift)
-                n3 = _step(n3, x, thresholds, links, shift)
-                n4 = _step(n4, x, thresholds, links, shift)
-                n5 = _step(n5, x, thresholds, links, shift)
-                n6 = _step(n6, x, thresholds, links, shift)
-                n7 = _step(n7, x, thresholds, links, shift)
-            total += compact_value[n0]
-            total += compact_value[n1]
-            total += compact_value[n2]
-            total += compact_value[n3]
-            total += compact_value[n4]
-            total += compact_value[n5]
-            total += compact_value[n6]
-            total += compact_value[n7]
-        for t in range(8 * blocks, n_trees):
-            n = roots[t]
-            while (links[2 * n + 1] >> shift) != n:
-                n = _step(n, x, thresholds, links, shift)
-            total += compact_value[n]
-        out[i] = total / n_trees
+        out[i] = _forest_row(X[i], x, thresholds, links, compact_value, threshold, value, roots, block_depth,
+                             shift, packed)
     return out
+
+
+@njit(cache=True, inline="always")
+def _forest_row(row, x, thresholds, links, compact_value, threshold, value, roots, block_depth, shift,
+                packed):  # pragma: no cover - compiled
+    """`_forest_mean` of one float64 row, `x` a float32 scratch row of the same width: what the
+    compiled search calls (it allocates nothing, so the search's kernel runs without numba's
+    reference counting)."""
+    n_trees = roots.shape[0]
+    blocks = block_depth.shape[0]
+    finite = True
+    for f in range(row.shape[0]):
+        x[f] = np.float32(row[f])
+        finite &= np.isfinite(x[f])
+    total = 0.0
+    if not finite:
+        for t in range(n_trees):
+            total += value[_leaf(row, roots[t], packed, threshold)]
+        return total / n_trees
+    for b in range(blocks):
+        t = 8 * b
+        n0 = roots[t]
+        n1 = roots[t + 1]
+        n2 = roots[t + 2]
+        n3 = roots[t + 3]
+        n4 = roots[t + 4]
+        n5 = roots[t + 5]
+        n6 = roots[t + 6]
+        n7 = roots[t + 7]
+        for _ in range(block_depth[b]):
+            n0 = _step(n0, x, thresholds, links, shift)
+            n1 = _step(n1, x, thresholds, links, shift)
+            n2 = _step(n2, x, thresholds, links, shift)
+            n3 = _step(n3, x, thresholds, links, shift)
+            n4 = _step(n4, x, thresholds, links, shift)
+            n5 = _step(n5, x, thresholds, links, shift)
+            n6 = _step(n6, x, thresholds, links, shift)
+            n7 = _step(n7, x, thresholds, links, shift)
+        total += compact_value[n0]
+        total += compact_value[n1]
+        total += compact_value[n2]
+        total += compact_value[n3]
+        total += compact_value[n4]
+        total += compact_value[n5]
+        total += compact_value[n6]
+        total += compact_value[n7]
+    for t in range(8 * blocks, n_trees):
+        n = roots[t]
+        while (links[2 * n + 1] >> shift) != n:
+            n = _step(n, x, thresholds, links, shift)
+        total += compact_value[n]
+    return total / n_trees
 
 
 def _weighted_median(predictions: np.ndarray, weights: np.ndarray) -> np.ndarray:

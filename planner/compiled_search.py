@@ -37,6 +37,11 @@ Departures from the readable definitions, and why each computes the same numbers
   being `bisect_left`) and a miss is evaluated by `planner.compiled_model._forest_mean`, one row at
   a time; a row's prediction does not depend on its batch, so scores are those of `_Scorer`.
 - A candidate's `seconds` is read from the clock when the kernel scores it.
+
+The kernel is compiled without numba's reference counting (`_nrt=False`): it allocates nothing
+(scratch rows come from `CompiledSearch`), and with counting on, every array handed to a helper,
+inlined or not, or taken out of a tuple cost two atomic operations, about a quarter of the
+kernel's time (perf). Its helpers are inlined into it for the same reason.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from planner.compiled_model import CompiledModel, _forest_mean
+from planner.compiled_model import CompiledModel, _forest_row
 from planner.compiled_states import (
     C_HCOUNTER,
     C_HHEAP,
@@ -185,6 +190,11 @@ class CompiledSearch:
         assert bounds is not None
         self.b0, self.b1, self.b2 = bounds
         self.grids = model.cell_grid_starts()
+        # scratch rows, so that the kernel allocates nothing: two robot and two M_H state rows, a
+        # feature row and its float32 cast
+        self.scratch = np.zeros((4, width), dtype=np.uint64)
+        self.scratch_features = np.zeros(3, dtype=np.float64)
+        self.scratch_features32 = np.zeros(3, dtype=np.float32)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.need = np.zeros(N_RESOURCES, dtype=np.int64)
         # hash tables (numba's typed dictionaries cost seconds to set up in every process), each
@@ -319,7 +329,7 @@ class CompiledSearch:
                  self.link_table, self.link_values, self.n_atoms, self.vocabulary_size, INIT)
         states = (self.st_words, self.st_table, self.fluent, self.r_static, self.r_pre, self.r_neg,
                   self.r_del, self.r_add, self.goal_pos, self.goal_neg, self.expanded, self.is_goal,
-                  self.succ_start, self.succ_count, self.s_action, self.s_child, self.s_human)
+                  self.succ_start, self.succ_count, self.s_action, self.s_child, self.s_human, self.scratch)
         return _kernel(
             slice_end, max_solutions, self.stream, deadline, start, self.max_cost, self.root_mid, self.counters,
             self.need, self.best, states, human,
@@ -333,6 +343,7 @@ class CompiledSearch:
             self.e_action_start, self.e_action, self.e_link_start, self.e_link, self.e_action_of,
             self.e_link_of, self.e_states, self.e_lengths, COMPOSITE_TIE_TOLERANCE,
             self.b0, self.b1, self.b2, self.grids, self.cache_keys, self.cache_values, self.forest,
+            self.scratch_features, self.scratch_features32,
             self.c_node, self.c_nodes, self.c_index, self.c_values)
 
     def load(self) -> None:
@@ -583,21 +594,23 @@ def _cell_index(bounds, grid, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
-def _score(da, dc, ds, b0, b1, b2, grids, cache_keys, cache_values, forest, counters):  # pragma: no cover - compiled
-    """Exp per tree cell (`_Scorer.key`), evaluated on a miss as `_Scorer.fill` does."""
-    i0 = _cell_index(b0, grids[0], da)
-    i1 = _cell_index(b1, grids[1], dc)
-    i2 = _cell_index(b2, grids[2], ds)
+def _score(da, dc, ds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters, row64, row32, f_thresholds,
+           f_links, f_compact_value, f_threshold, f_value, f_roots, f_block_depth, f_shift, f_packed):  # pragma: no cover - compiled
+    """Exp per tree cell (`_Scorer.key`), evaluated on a miss as `_Scorer.fill` does. The model's
+    arrays come one by one (`CompiledModel.forest_arguments`, unpacked once per kernel call):
+    taking an array out of a tuple costs an atomic reference count, and this runs per child."""
+    i0 = _cell_index(b0, g0, da)
+    i1 = _cell_index(b1, g1, dc)
+    i2 = _cell_index(b2, g2, ds)
     code = (i0 * (b1.shape[0] + 1) + i1) * (b2.shape[0] + 1) + i2
     slot = _slot(cache_keys, code)
     if cache_keys[slot] == code:
         return cache_values[slot]
-    x = np.empty((1, 3))
-    x[0, 0] = da
-    x[0, 1] = dc
-    x[0, 2] = ds
-    v = _forest_mean(x, forest[0], forest[1], forest[2], forest[3], forest[4], forest[5], forest[6],
-                     forest[7], forest[8])[0]
+    row64[0] = da
+    row64[1] = dc
+    row64[2] = ds
+    v = _forest_row(row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                    f_block_depth, f_shift, f_packed)
     cache_keys[slot] = code
     cache_values[slot] = v
     counters[C_CACHED] += 1
@@ -605,14 +618,14 @@ def _score(da, dc, ds, b0, b1, b2, grids, cache_keys, cache_values, forest, coun
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_mid, counters, need, best,
             states, human, a_cid, a_cost, pre_start, pre, add_start, add, goal_atoms, n_goal,
             max_step_links, n_atoms, vocabulary, seen, path, mids,
             n_parent, n_action, n_mid, n_g, n_depth, n_link_start, flat_links, heap_h, heap_id,
             link_mark, step_mark, link_list, action_mark, action_list, producer_mark, producer,
             e_action_start, e_action, e_link_start, e_link, e_action_of, e_link_of, e_states,
-            e_lengths, tol, b0, b1, b2, grids, cache_keys, cache_values, forest,
+            e_lengths, tol, b0, b1, b2, grids, cache_keys, cache_values, forest, scratch_features, scratch_features32,
             c_node, c_nodes, c_index, c_values):  # pragma: no cover - compiled
     """Expand nodes until the open list empties, a budget stops, an array must grow or the slice
     ends (see the module docstring).
@@ -625,10 +638,15 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
     # Calls that pass arrays cost an atomic reference count per array (in and out): the
     # per-state functions are inlined, so their arguments are unpacked once per kernel call.
     (words, st_table, fluent, r_static, r_pre, r_neg, r_del, r_add, goal_pos, goal_neg, expanded, is_goal,
-     succ_start, succ_count, s_action, s_child, s_human) = states
+     succ_start, succ_count, s_action, s_child, s_human, scratch) = states
     (h_static, h_pre, h_neg, h_del, h_add, h_cost, h_cid, hpre_start, hpre, hg, hp_state, hp_action, hs_index,
      heap_cost, heap_counter, heap_state, h_action_start, h_action, h_link_start, h_link, h_state_start,
      h_state, summary_mark, link_table, link_values, _n_atoms, _vocabulary, init_producer) = human
+    (f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots, f_block_depth, f_shift,
+     f_packed) = forest
+    g0, g1, g2 = grids
+    row64 = scratch_features
+    row32 = scratch_features32
     na = max(1, n_atoms)
     while counters[C_HEAP] > 0:
         if counters[C_NODES] >= slice_end:
@@ -740,7 +758,9 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                     best_i = i
                     bda, bdc, bds = da, dc, ds
                     limit = composite - tol
-            score = _score(bda, bdc, bds, b0, b1, b2, grids, cache_keys, cache_values, forest, counters)
+            score = _score(bda, bdc, bds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters,
+                           row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                           f_block_depth, f_shift, f_packed)
             k = counters[C_CANDIDATES]
             c_node[k] = top
             c_nodes[k] = counters[C_NODES]
@@ -788,7 +808,9 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
             n_link_start[node + 1] = f
             hs = s_human[e]
             if hs < 0:  # M_H cannot reach the state: UNREACHABLE_FEATURES
-                h = _score(1.0, 1.0, 1.0, b0, b1, b2, grids, cache_keys, cache_values, forest, counters)
+                h = _score(1.0, 1.0, 1.0, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters,
+                           row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                           f_block_depth, f_shift, f_packed)
             else:
                 child_actions = n_actions + (1 if action_mark[cid] != stamp else 0)
                 inter = 0
@@ -823,7 +845,9 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                 if short_n > depth:  # the child's own state s_{k+1} against t_{k+1}
                     total += _pair(words, cmid, h_state[s0 + depth])
                 ds = total / n_long
-                h = _score(da, dc, ds, b0, b1, b2, grids, cache_keys, cache_values, forest, counters)
+                h = _score(da, dc, ds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters,
+                           row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                           f_block_depth, f_shift, f_packed)
             n_parent[node] = top
             n_action[node] = a
             n_mid[node] = cmid

@@ -16,6 +16,9 @@ successors, Dijkstra steps and path summaries, five times the kernel's time per 
   `PathSummary`'s bitsets and tuple; a step's producers are found by walking the parent chain
   (latest step first) instead of a copied dict: the same producer, so the same links.
 
+Nothing here allocates (scratch rows come from the caller), so the search's kernel can be
+compiled without numba's reference counting (see planner.compiled_search).
+
 A raw state is its masked row OR-ed with init's static atoms (`static`): atoms neither model
 changes keep their init value in every reachable state of both tasks, so masked and raw states
 correspond one to one (the callers check that M_R and M_H share init).
@@ -146,7 +149,7 @@ def expand_robot(mid, counters, need, deadline, states, human):  # pragma: no co
     kernel takes (planner.compiled_search.CompiledSearch._call): Python compiles a call of more
     than 30 arguments as one with *args, which numba cannot inline."""
     (st_words, st_table, fluent, r_static, r_pre, r_neg, r_del, r_add, goal_pos, goal_neg, expanded, is_goal,
-     succ_start, succ_count, s_action, s_child, s_human) = states
+     succ_start, succ_count, s_action, s_child, s_human, scratch) = states
     hs_index = human[12]
     n_actions = r_pre.shape[0]
     width = st_words.shape[1]
@@ -154,8 +157,8 @@ def expand_robot(mid, counters, need, deadline, states, human):  # pragma: no co
     if (_short(need, R_STATES, counters[C_STATES] + n_actions + 1, st_words.shape[0])
             or _short(need, R_SUCC, start + n_actions, s_action.shape[0])):
         return GROW
-    raw = np.empty(width, dtype=np.uint64)
-    child = np.empty(width, dtype=np.uint64)
+    raw = scratch[0]
+    child = scratch[1]
     for w in range(width):
         raw[w] = st_words[mid, w] | r_static[w]
     k = start
@@ -170,7 +173,7 @@ def expand_robot(mid, counters, need, deadline, states, human):  # pragma: no co
     for e in range(start, k):
         hs = hs_index[s_child[e]]
         if hs < 0:  # not settled yet
-            hs = human_summary(s_child[e], counters, need, deadline, st_words, st_table, fluent, human)
+            hs = human_summary(s_child[e], counters, need, deadline, st_words, st_table, fluent, scratch, human)
             if hs < UNREACHABLE:
                 return hs  # GROW or TIME, as a negative code
         s_human[e] = hs
@@ -187,7 +190,7 @@ def expand_robot(mid, counters, need, deadline, states, human):  # pragma: no co
 
 
 @njit(cache=True, inline="always")
-def human_summary(target, counters, need, deadline, st_words, st_table, fluent, human):  # pragma: no cover - compiled
+def human_summary(target, counters, need, deadline, st_words, st_table, fluent, scratch, human):  # pragma: no cover - compiled
     """The index of `target`'s M_H summary (`HumanPaths.get`), UNREACHABLE, or -GROW / -TIME.
 
     Per state: hg = g (-1: not reached), (hp_state, hp_action) its Dijkstra parent (-1 at I),
@@ -202,8 +205,8 @@ def human_summary(target, counters, need, deadline, st_words, st_table, fluent, 
     n_actions = h_pre.shape[0]
     width = st_words.shape[1]
     na = max(1, n_atoms)
-    raw = np.empty(width, dtype=np.uint64)
-    child = np.empty(width, dtype=np.uint64)
+    raw = scratch[2]
+    child = scratch[3]
     while counters[C_HHEAP] > 0:
         cost = heap_cost[0]
         state = heap_state[0]
