@@ -49,7 +49,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -104,17 +103,10 @@ def supports(model: CompiledModel) -> bool:
     return model.kind in ("forest", "tree")
 
 
-@dataclass(frozen=True, slots=True)
-class KernelCandidate:
-    """A candidate as the kernel records it, before it becomes a `Candidate`."""
-
-    plan: tuple[str, ...]
-    cost: int
-    nodes: int
-    score: float
-    features: tuple[float, float, float]
-    expected_index: int
-    seconds: float
+#: What `CompiledSearch.run` hands over per candidate, in the order found: its plan (action
+#: names), cost, nodes expanded when found, score, features (dA, dC, dS), the index of its closest
+#: expected plan and the seconds since the search started; True from it stops the search.
+OnCandidate = Callable[[tuple[str, ...], int, int, float, tuple[float, float, float], int, float], bool]
 
 
 def _grown(a: np.ndarray, size: int, fill: int = 0) -> np.ndarray:
@@ -138,7 +130,7 @@ class CompiledSearch:
     """One search's arrays, which the kernel reads and writes, and the Python side's share.
 
     `run(...)` drives the kernel to the end or to a budget and reports candidates through
-    `on_candidate(KernelCandidate) -> bool` (True: stop, the solution budget is reached).
+    `on_candidate` (`OnCandidate`; True: stop, the solution budget is reached).
     `stream`: return to Python at each improvement (someone streams them); otherwise only
     budgets, growth and the slice end stop a kernel call."""
 
@@ -346,12 +338,8 @@ class CompiledSearch:
             self.scratch_features, self.scratch_features32,
             self.c_node, self.c_nodes, self.c_index, self.c_values)
 
-    def load(self) -> None:
-        """Make the kernel ready (load or compile it) with a call that expands nothing."""
-        self._call(int(self.counters[C_NODES]), -1, math.inf, 0.0)
-
     def run(self, *, max_nodes: int | None, max_solutions: int | None, deadline: float | None,
-            start: float, on_candidate: Callable[[KernelCandidate], bool]) -> str:
+            start: float, on_candidate: OnCandidate) -> str:
         """Search until the open list empties or a budget stops it; the status, as `Status`."""
         c = self.counters
         clock = math.inf if deadline is None else deadline
@@ -377,7 +365,7 @@ class CompiledSearch:
                     raise RuntimeError("compiled search: the kernel asked for room it did not name (a bug)")
                 self._grow()
 
-    def _report(self, first: int, on_candidate: Callable[[KernelCandidate], bool]) -> bool:
+    def _report(self, first: int, on_candidate: OnCandidate) -> bool:
         """Hand the candidates found since `first` over, in the order found (True: stop)."""
         c = self.counters
         n = int(c[C_CANDIDATES])
@@ -386,12 +374,11 @@ class CompiledSearch:
         node_ids = self.c_node[first:n]
         steps, lengths = _plans(node_ids, self.n_parent, self.n_action, self.n_depth)
         names = self.names
-        for node, found, index, (score, da, dc, ds, seconds), row, length in zip(
-                node_ids.tolist(), self.c_nodes[first:n].tolist(), self.c_index[first:n].tolist(),
+        for cost, found, index, (score, da, dc, ds, seconds), row, length in zip(
+                self.n_g[node_ids].tolist(), self.c_nodes[first:n].tolist(), self.c_index[first:n].tolist(),
                 self.c_values[first:n].tolist(), steps.tolist(), lengths.tolist()):
-            cand = KernelCandidate(tuple([names[a] for a in row[:length]]), int(self.n_g[node]), found,
-                                   score, (da, dc, ds), index, seconds)
-            if on_candidate(cand):
+            if on_candidate(tuple([names[a] for a in row[:length]]), cost, found, score, (da, dc, ds), index,
+                            seconds):
                 return True
         return False
 

@@ -424,17 +424,17 @@ def _search_compiled(problem: SearchInput, max_cost: int, budget: ReconcileBudge
     expected = expected_set(problem)
     search = compiled_search.CompiledSearch(problem.robot, problem.human, problem.space, problem.model,
                                             expected, max_cost, stream=on_improvement is not None)
-    # The first call in a process loads the compiled loop from numba's cache (milliseconds; the
-    # cache is filled by `make install`, planner/warmup.py): inside the time limit like the rest.
-    search.load()
+    # The first kernel call in a process loads the compiled loop from numba's cache (tens of
+    # milliseconds; `make install` fills it, planner/warmup.py): inside the time limit like the rest.
     candidates: list[Candidate] = []
     improvements: list[Candidate] = []
     best_score = -math.inf
     max_solutions = budget.max_solutions
 
-    def found(k: compiled_search.KernelCandidate) -> bool:
+    def found(plan: tuple[str, ...], cost: int, nodes: int, score: float, features: tuple[float, float, float],
+              index: int, seconds: float) -> bool:
         nonlocal best_score
-        cand = Candidate(k.plan, k.cost, k.score, Distances(*k.features), k.expected_index, k.nodes, k.seconds)
+        cand = Candidate(plan, cost, score, Distances(*features), index, nodes, seconds)
         candidates.append(cand)
         if cand.score > best_score:
             best_score = cand.score
