@@ -25,8 +25,9 @@ with what it found; they have finite defaults, so nothing runs unbounded unless 
 for it explicitly (`ReconcileBudget.unlimited()`).
 
 Speed: for tree models (a forest, one tree) the loop runs compiled (`planner.compiled_search`,
-numba), with Python doing only what happens once per robot state or per candidate; it reports
-exactly what the Python loop here reports (the tests compare them). The Python loop below is the
+numba), M_R's successors and M_H's Dijkstra included (`planner.compiled_states`), with Python
+only building its arrays and the candidates; it reports exactly what the Python loop here
+reports (the tests compare them). The Python loop below is the
 readable definition, and runs for Ridge and AdaBoost (whose scores the kernel does not reproduce
 bit for bit) and when `observe` is given. In both, scores are cached per feature cell (trees) or
 per feature vector (Ridge); features grow incrementally (`planner.incremental`); successors and
