@@ -39,6 +39,10 @@ Kind = Literal["ridge", "tree", "forest", "adaboost"]
 FOREST_BLOCK = 8
 
 
+#: Intervals of [0, 1] per feature in `CompiledModel.cell_grid_starts`.
+CELL_GRID = 4096
+
+
 @dataclass(frozen=True, eq=False)
 class CompiledModel:
     """A fitted regressor as arrays. Build it with `compile_model`; call `predict` on (n, k) rows.
@@ -138,6 +142,32 @@ class CompiledModel:
         if cached is None:  # a property of the fitted model: computed once, every search reads it
             cached = self._compute_cell_boundaries()
             object.__setattr__(self, "_cell_boundaries", cached)
+        return cached
+
+    def cell_boundary_arrays(self) -> tuple[np.ndarray, ...] | None:
+        """`cell_boundaries` as float64 arrays (what the compiled search reads), made once."""
+        cached = self.__dict__.get("_cell_boundary_arrays")
+        if cached is None:
+            bounds = self.cell_boundaries()
+            if bounds is None:
+                return None
+            cached = tuple(np.asarray(b, dtype=np.float64) for b in bounds)
+            for b in cached:
+                b.flags.writeable = False
+            object.__setattr__(self, "_cell_boundary_arrays", cached)
+        return cached
+
+    def cell_grid_starts(self) -> tuple[np.ndarray, ...] | None:
+        """Per feature, `bisect_left(bounds, g / CELL_GRID)` for g = 0..CELL_GRID: where a search
+        for a feature in [0, 1] may start and end (see `planner.compiled_search._cell_index`)."""
+        cached = self.__dict__.get("_cell_grid_starts")
+        if cached is None:
+            bounds = self.cell_boundary_arrays()
+            if bounds is None:
+                return None
+            points = np.arange(CELL_GRID + 1, dtype=np.float64) / CELL_GRID
+            cached = tuple(np.searchsorted(b, points, side="left").astype(np.int64) for b in bounds)
+            object.__setattr__(self, "_cell_grid_starts", cached)
         return cached
 
     def _compute_cell_boundaries(self) -> tuple[tuple[float, ...], ...]:
@@ -278,7 +308,7 @@ def _compact(left: np.ndarray, right: np.ndarray, feature: np.ndarray, threshold
     return np.ascontiguousarray(compact), np.ascontiguousarray(value[order])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _leaf(x, node, packed, threshold):  # pragma: no cover - compiled
     """Descend one tree from `node` as scikit-learn does: float32(x[f]) <= threshold goes left
     (NaN: where the split sends missing values)."""
@@ -326,54 +356,63 @@ def _forest_mean(X, thresholds, links, compact_value, threshold, value, roots, b
     which follows `missing_go_to_left`.
     """
     out = np.empty(X.shape[0])
-    n_trees = roots.shape[0]
-    blocks = block_depth.shape[0]
     x = np.empty(X.shape[1], dtype=np.float32)
     for i in range(X.shape[0]):
-        finite = True
-        for f in range(X.shape[1]):
-            x[f] = np.float32(X[i, f])
-            finite &= np.isfinite(x[f])
-        total = 0.0
-        if not finite:
-            for t in range(n_trees):
-                total += value[_leaf(X[i], roots[t], packed, threshold)]
-            out[i] = total / n_trees
-            continue
-        for b in range(blocks):
-            t = 8 * b
-            n0 = roots[t]
-            n1 = roots[t + 1]
-            n2 = roots[t + 2]
-            n3 = roots[t + 3]
-            n4 = roots[t + 4]
-            n5 = roots[t + 5]
-            n6 = roots[t + 6]
-            n7 = roots[t + 7]
-            for _ in range(block_depth[b]):
-                n0 = _step(n0, x, thresholds, links, shift)
-                n1 = _step(n1, x, thresholds, links, shift)
-                n2 = _step(n2, x, thresholds, links, shift)
-                n3 = _step(n3, x, thresholds, links, shift)
-                n4 = _step(n4, x, thresholds, links, shift)
-                n5 = _step(n5, x, thresholds, links, shift)
-                n6 = _step(n6, x, thresholds, links, shift)
-                n7 = _step(n7, x, thresholds, links, shift)
-            total += compact_value[n0]
-            total += compact_value[n1]
-            total += compact_value[n2]
-            total += compact_value[n3]
-            total += compact_value[n4]
-            total += compact_value[n5]
-            total += compact_value[n6]
-            total += compact_value[n7]
-        for t in range(8 * blocks, n_trees):
-            n = roots[t]
-            while (links[2 * n + 1] >> shift) != n:
-                n = _step(n, x, thresholds, links, shift)
-            total += compact_value[n]
-        out[i] = total / n_trees
+        out[i] = _forest_row(X[i], x, thresholds, links, compact_value, threshold, value, roots, block_depth,
+                             shift, packed)
     return out
+
+
+@njit(cache=True, inline="always")
+def _forest_row(row, x, thresholds, links, compact_value, threshold, value, roots, block_depth, shift,
+                packed):  # pragma: no cover - compiled
+    """`_forest_mean` of one float64 row, `x` a float32 scratch row of the same width: what the
+    compiled search calls (it allocates nothing, so the search's kernel runs without numba's
+    reference counting)."""
+    n_trees = roots.shape[0]
+    blocks = block_depth.shape[0]
+    finite = True
+    for f in range(row.shape[0]):
+        x[f] = np.float32(row[f])
+        finite &= np.isfinite(x[f])
+    total = 0.0
+    if not finite:
+        for t in range(n_trees):
+            total += value[_leaf(row, roots[t], packed, threshold)]
+        return total / n_trees
+    for b in range(blocks):
+        t = 8 * b
+        n0 = roots[t]
+        n1 = roots[t + 1]
+        n2 = roots[t + 2]
+        n3 = roots[t + 3]
+        n4 = roots[t + 4]
+        n5 = roots[t + 5]
+        n6 = roots[t + 6]
+        n7 = roots[t + 7]
+        for _ in range(block_depth[b]):
+            n0 = _step(n0, x, thresholds, links, shift)
+            n1 = _step(n1, x, thresholds, links, shift)
+            n2 = _step(n2, x, thresholds, links, shift)
+            n3 = _step(n3, x, thresholds, links, shift)
+            n4 = _step(n4, x, thresholds, links, shift)
+            n5 = _step(n5, x, thresholds, links, shift)
+            n6 = _step(n6, x, thresholds, links, shift)
+            n7 = _step(n7, x, thresholds, links, shift)
+        total += compact_value[n0]
+        total += compact_value[n1]
+        total += compact_value[n2]
+        total += compact_value[n3]
+        total += compact_value[n4]
+        total += compact_value[n5]
+        total += compact_value[n6]
+        total += compact_value[n7]
+    for t in range(8 * blocks, n_trees):
+        n = roots[t]
+        while (links[2 * n + 1] >> shift) != n:
+            n = _step(n, x, thresholds, links, shift)
+        total += compact_value[n]
+    return total / n_trees
 
 
 def _weighted_median(predictions: np.ndarray, weights: np.ndarray) -> np.ndarray:
