@@ -21,14 +21,29 @@ beside each kernel's source file when that folder is writable (the editable inst
 empty); otherwise a per-user folder (`~/.cache/numba`). An entry is keyed by the source file's
 path and modification time, so editing a kernel's module recompiles that module's kernels on
 their next call: run this again after such an edit before timing anything.
+
+Numba does not see through inlining: `planner.compiled_search`'s kernel inlines functions of
+`planner.compiled_states` and `planner.compiled_model`, and its cache entry stays valid when
+only those files change, running the old code. So `flush_stale_caches()` (the first step here)
+keeps a hash of every kernel module's source beside each cache folder, and when it differs
+empties every kernel's cache index (numba's own `flush`, at numba's own cache location) before
+anything is compiled again.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib
+import re
 import sys
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+PLANNER = Path(__file__).resolve().parent
+STAMP_NAME = "explicable-kernels.sha256"
 
 # A two-room corridor: the robot may also jump (cost 2) and the human expects walks only, so
 # reconciliation search has candidates with and without M_H's expectations.
@@ -74,6 +89,42 @@ def _models() -> list[object]:
             Ridge().fit(X, y)]
 
 
+_KERNEL = re.compile(r"^@(numba\.)?n?jit\b", re.MULTILINE)
+
+
+def kernel_modules() -> list[str]:
+    """The planner's modules that define numba kernels (a line starting `@njit`), by name."""
+    return [".".join(("planner", *path.relative_to(PLANNER).with_suffix("").parts))
+            for path in sorted(PLANNER.rglob("*.py")) if _KERNEL.search(path.read_text(encoding="utf-8"))]
+
+
+def _dispatchers(modules: list[Any]) -> list[Any]:
+    from numba.core.dispatcher import Dispatcher
+
+    return [v for module in modules for v in vars(module).values()
+            if isinstance(v, Dispatcher) and v.__module__ == module.__name__]
+
+
+def flush_stale_caches() -> int:
+    """Empty every kernel's cache when any kernel module's source changed since the last warm-up
+    (see the module docstring); how many kernels' caches were emptied (0: all current)."""
+    modules = [importlib.import_module(name) for name in kernel_modules()]
+    digest = hashlib.sha256()
+    for module in modules:
+        digest.update(module.__name__.encode() + b"\0" + Path(module.__file__ or "").read_bytes())
+    expected = digest.hexdigest()
+    caches = [d._cache for d in _dispatchers(modules) if getattr(d, "_cache", None) is not None]
+    stamps = {Path(c.cache_path) / STAMP_NAME for c in caches if c.cache_path}
+    if all(stamp.is_file() and stamp.read_text(encoding="utf-8").strip() == expected for stamp in stamps):
+        return 0
+    for cache in caches:
+        cache.flush()
+    for stamp in stamps:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(expected + "\n", encoding="utf-8")
+    return len(caches)
+
+
 def run() -> list[str]:
     """Call every compiled kernel through its production entry points; the steps done, in order."""
     from planner.compiled_model import compile_model
@@ -86,7 +137,8 @@ def run() -> list[str]:
     robot, human = parse_domain(_ROBOT, "warm-robot.pddl"), parse_domain(_HUMAN, "warm-human.pddl")
     problem = parse_problem(_PROBLEM, "warm-corridor.pddl", robot)
     task = ground(robot, problem)
-    done = []
+    flushed = flush_stale_caches()
+    done = [f"a kernel module changed: the cache of {flushed} kernels emptied"] if flushed else []
     for heuristic in ("lmcut", "hmax", "blind"):
         # With and without a deadline: the kernels take it as a float either way (inf when none).
         optimal_plan(task, heuristic=heuristic)

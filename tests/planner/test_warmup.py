@@ -14,6 +14,8 @@ from pathlib import Path
 
 from ipc_benchmarks import REPO, ipc_instance
 
+from planner.warmup import STAMP_NAME
+
 # Runs in a fresh process: the compiled specialisations of every kernel after the warm-up, then
 # after a workload of the kinds production runs (larger tasks than the warm-up's, tables that
 # grow, every heuristic and model kind); prints the ones the workload added.
@@ -89,3 +91,41 @@ def test_the_time_limit_holds_when_the_kernels_are_not_compiled_yet(tmp_path: Pa
     # Without the backstop this took 4.6 s on an idle machine, some 20 s on a loaded one.
     assert out["seconds"] < 3.0, out
     assert "Traceback" not in r.stderr
+
+
+# In a fresh process on the given cache: flush stale caches if asked, call one cached kernel,
+# print numba's cache hits and misses for it.
+_CALL = r"""
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from planner import warmup
+from planner.search import kernels
+flushed = warmup.flush_stale_caches() if sys.argv[2] == "flush" else None
+kernels._now()
+print(json.dumps({"flushed": flushed, "hits": sum(kernels._now.stats.cache_hits.values()),
+                  "misses": sum(kernels._now.stats.cache_misses.values())}))
+"""
+
+
+def test_a_changed_kernel_module_empties_the_caches_that_could_hold_its_old_code(tmp_path: Path) -> None:
+    """numba keys a cache entry on its own file only, and compiled_search inlines other modules'
+    functions: when any kernel module's source hash differs from the one the last warm-up left,
+    every kernel's cached code is dropped and compiled again; when none changed, nothing is."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+
+    def call(mode: str) -> dict[str, int]:
+        r = subprocess.run([sys.executable, "-c", _CALL, str(REPO), mode], capture_output=True, text=True, cwd=REPO,
+                           env=env, timeout=300, check=False)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+    first = call("flush")
+    assert first["flushed"] > 0 and first["misses"] == 1  # no stamp yet: flushed, then compiled
+    assert call("flush") == {"flushed": 0, "hits": 1, "misses": 0}  # nothing changed: the cache serves
+    stamps = list((tmp_path / "numba").rglob(STAMP_NAME))
+    assert stamps
+    for stamp in stamps:  # as after an edit of, say, compiled_states.py
+        stamp.write_text("0" * 64 + "\n", encoding="utf-8")
+    assert call("none") == {"flushed": None, "hits": 1, "misses": 0}  # numba alone keeps the old code
+    again = call("flush")
+    assert again["flushed"] == first["flushed"] and again["hits"] == 0 and again["misses"] == 1
