@@ -15,7 +15,6 @@ password is what the login is for.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Any
 from urllib.parse import quote, urlencode
 
 import pytest
@@ -24,6 +23,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
 from test_admin_roles import admin_routes
+from test_properties import send_attacks
 
 from app.config import Settings
 from app.models import (
@@ -144,14 +144,6 @@ def test_the_field_table_covers_every_console_route(client: TestClient) -> None:
 
 def test_no_5xx_and_no_change_on_4xx(admin: TestClient, engine: Engine) -> None:
     token = form_token(admin)
-    before = console_state(engine)
-    for route in sorted(FIELDS):
-        for method, url, body in attacks(*route, token):
-            headers: dict[str, Any] = {"Content-Type": "application/x-www-form-urlencoded"} if body else {}
-            response = admin.request(method, url, content=body or None, headers=headers)
-            assert response.status_code < 500, (method, url, body[:200], response.text[:300])
-            if 400 <= response.status_code < 500:
-                assert console_state(engine) == before, (method, url, body[:200], response.status_code)
-            else:
-                before = console_state(engine)
+    send_attacks(admin, (a for route in sorted(FIELDS) for a in attacks(*route, token)),
+                 lambda: console_state(engine))
     assert admin.get("/admin/studies/car").status_code == 200, "still logged in"

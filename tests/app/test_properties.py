@@ -12,6 +12,7 @@ the others valid, which sampling rarely does.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Iterable
 from urllib.parse import urlencode
 
 import pytest
@@ -161,13 +162,19 @@ def test_each_field_alone_under_attack(on_first_plan: OnPlan, client: TestClient
     known = {"csrf": token, "plan": key, "assignment_id": plan.url.path.rsplit("/", 1)[1], "step": "1",
              "value": "1", "decision": "consent", "q-q1": "yes", "q-q2": "pick", "label-1": "1"}
     routes = _routes(client)
-    before = snapshot(engine)
-    for path in sorted(FIELDS):
-        for method, url, body in attacks(path, routes[path], known):
-            headers = {"Content-Type": "application/x-www-form-urlencoded"} if body else {}
-            response = client.request(method, url, content=body or None, headers=headers)
-            assert response.status_code < 500, (method, url, body[:200], response.text[:300])
-            if 400 <= response.status_code < 500:
-                assert snapshot(engine) == before, (method, url, body[:200], response.status_code)
-            else:
-                before = snapshot(engine)
+    send_attacks(client, (a for path in sorted(FIELDS) for a in attacks(path, routes[path], known)),
+                 lambda: snapshot(engine))
+
+
+def send_attacks(client: TestClient, requests: Iterable[tuple[str, str, bytes]],
+                 state: Callable[[], object]) -> None:
+    """Send each (method, url, body): never a 5xx, and `state()` unchanged by every 4xx."""
+    before = state()
+    for method, url, body in requests:
+        headers = {"Content-Type": "application/x-www-form-urlencoded"} if body else {}
+        response = client.request(method, url, content=body or None, headers=headers)
+        assert response.status_code < 500, (method, url, body[:200], response.text[:300])
+        if 400 <= response.status_code < 500:
+            assert state() == before, (method, url, body[:200], response.status_code)
+        else:
+            before = state()
