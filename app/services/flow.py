@@ -148,9 +148,12 @@ def _steps(session: Session, assignment: Assignment) -> tuple[str, ...]:
 
 
 def _check_step(session: Session, assignment: Assignment, step: int) -> None:
-    count = len(_steps(session, assignment))
-    if not 1 <= step <= count:
-        raise InvalidInput(f"Step {step} does not exist: this plan has steps 1 to {count}.")
+    check_step(facts.plan_facts(session, assignment.plan_id), step)
+
+
+def check_step(plan: facts.PlanFacts, step: int) -> None:
+    if not 1 <= step <= len(plan.steps):
+        raise InvalidInput(f"Step {step} does not exist: this plan has steps 1 to {len(plan.steps)}.")
 
 
 def record_shown(session: Session, *, participant: Participant, assignment: Assignment, step: int,

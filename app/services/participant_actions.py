@@ -18,14 +18,17 @@ from app.db import run_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
-from app.services import flow
+from app.services import flow, hot_path
 from app.services.facts import PlanFacts, plan_facts
 from app.services.participant_pages import (
+    MAX_ID,
     current_url,
     find_participant,
     find_plan_target,
     find_study,
     no_places_page,
+    valid_slug,
+    valid_token,
 )
 from app.services.views import Entered, LabelStored, NoPlacesPage, Redirect
 
@@ -101,10 +104,27 @@ def _plan_target(session: Session, *, slug: str, token: str | None, assignment_i
     the write needs not read them again), and the plan the form must be for."""
     study, participant, assignment = find_plan_target(session, slug=slug, token=token, assignment_id=assignment_id)
     plan = plan_facts(session, assignment.plan_id)
+    _check_plan_key(plan, plan_key)
+    return study, participant, assignment, plan
+
+
+def _check_plan_key(plan: PlanFacts, plan_key: str) -> None:
     if plan_key != plan.key:
         raise InvalidInput(f"This form is for plan {plan_key[:200]!r}, not for the plan at this address; "
                            "reload the page.")
-    return study, participant, assignment, plan
+
+
+def _short_target(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
+                  step: int, now: datetime, idle_minutes: int) -> hot_path.Target | None:
+    """The plan form's assignment when `hot_path` can serve it (its key and step checked), else None."""
+    if token is None or not (valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID):
+        return None
+    found = hot_path.target(session, slug=slug, token=token, assignment_id=assignment_id, now=now,
+                            idle_minutes=idle_minutes)
+    if found is not None:
+        _check_plan_key(found.plan, plan_key)
+        flow.check_step(found.plan, step)
+    return found
 
 
 def step_shown(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
@@ -113,6 +133,12 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
     the plan form, so the labels ticked so far are saved in the same transaction."""
 
     def work(s: Session) -> Redirect:
+        if not any(name.startswith("label-") for name in labels):  # the animation's notice, no labels with it
+            short = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key,
+                                  step=step, now=now, idle_minutes=idle_minutes)
+            if short is not None:
+                hot_path.record_shown(s, short, step=step, now=now)
+                return Redirect(f"/s/{short.study_slug}/plans/{short.assignment_id}?step={step}#step-{step}")
         study, participant, assignment, plan = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                             plan_key=plan_key)
         parsed = flow.parse_plan_labels(labels, len(plan.steps))
@@ -129,6 +155,12 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
     def work(s: Session) -> LabelStored:
+        short = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+                              now=now, idle_minutes=idle_minutes)
+        if short is not None:
+            stored = hot_path.record_label(s, short, step=step, value=value, now=now)
+            return LabelStored(step=step, value=stored,
+                               next_url=f"/s/{short.study_slug}/plans/{short.assignment_id}?step={step}#step-{step}")
         study, participant, assignment, _ = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                          plan_key=plan_key)
         label = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,

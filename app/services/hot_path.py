@@ -1,0 +1,133 @@
+"""The common case of the two requests a participant makes most ("step shown", "label"), in a
+few prebuilt Core statements.
+
+A participant labelling a plan sends one "shown" and one label per step: about 85% of a launch's
+requests. Through the ORM each cost seven statements and three loaded objects (the target query,
+the lease renewal, the assignments' states, the step's row, the write, BEGIN and COMMIT), and
+building and compiling those statements was most of the server's CPU per request. Here one
+query reads the participant and all their assignments with their slots' leases; when that shows
+the usual case (labelling, the plan active, every position covered, no lease due for renewal)
+the write follows at once: "shown" is one upsert, a label one read and one write. Anything
+else (a lease due, a lapsed or completed plan, another stage, an id that is not theirs) returns
+None before anything was written, and the caller takes the full path of `app.services.flow`,
+which handles every case. The statements are built once: SQLAlchemy memoizes a statement
+object's cache key, so executing one again skips building and compiling it.
+
+Skipping the renewal is safe because a lease that needs none ends at least
+`lease - RENEW_SLACK` from now: nobody can take the slot over before this transaction commits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+
+from sqlalchemy import bindparam, select, update
+from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app.db import RetryTransaction
+from app.errors import Conflict
+from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
+from app.services.assignment import RENEW_SLACK, AssignmentRules
+from app.services.facts import PlanFacts, plan_facts, version_facts
+
+
+@dataclass(frozen=True)
+class Target:
+    """The participant's assignment a plan form is for, when the short path can serve it."""
+
+    study_slug: str
+    assignment_id: int
+    plan: PlanFacts
+
+
+# The participant (by study slug and session cookie) with every assignment and its slot's lease.
+_TARGET = (
+    select(Participant.stage, Participant.phase, Participant.study_version_id, Assignment.id, Assignment.plan_id,
+           Assignment.position, Assignment.status, PlanSlot.lease_expires_at, PlanSlot.completed_at,
+           PlanSlot.id)
+    .select_from(Study)
+    .join(Participant, Participant.study_id == Study.id)
+    .join(Assignment, Assignment.participant_id == Participant.id)
+    .outerjoin(PlanSlot, PlanSlot.assignment_id == Assignment.id)
+    .where(Study.slug == bindparam("slug"), Participant.session_token == bindparam("token"))
+)
+
+_SHOWN_VALUES = {"assignment_id": bindparam("aid"), "step": bindparam("step"),
+                 "first_shown_at": bindparam("now", type_=StepShown.first_shown_at.type),
+                 "last_shown_at": bindparam("now", type_=StepShown.last_shown_at.type)}
+
+
+def _shown_upsert(insert):  # type: ignore[no-untyped-def]
+    statement = insert(StepShown).values(_SHOWN_VALUES)
+    return statement.on_conflict_do_update(index_elements=[StepShown.assignment_id, StepShown.step],
+                                           set_={"last_shown_at": statement.excluded.last_shown_at})
+
+
+# The first time a step is shown is kept, the last one updated.
+_SHOWN = {"sqlite": _shown_upsert(sqlite.insert), "postgresql": _shown_upsert(postgresql.insert)}
+
+_STEP_STATE = (
+    select(StepShown.first_shown_at, Label.id, Label.value).select_from(StepShown)
+    .outerjoin(Label, (Label.assignment_id == StepShown.assignment_id) & (Label.step == StepShown.step))
+    .where(StepShown.assignment_id == bindparam("aid"), StepShown.step == bindparam("step"))
+)
+_NEW_LABEL = Label.__table__.insert().values(
+    assignment_id=bindparam("aid"), step=bindparam("step"), action=bindparam("action"), value=bindparam("value"),
+    shown_at=bindparam("shown_at", type_=Label.shown_at.type), labelled_at=bindparam("now", type_=Label.labelled_at.type),
+    updated_at=bindparam("now", type_=Label.updated_at.type), changes=0)
+_CHANGE_LABEL = (
+    update(Label.__table__).where(Label.__table__.c.id == bindparam("label_id"))
+    .values(value=bindparam("value"), updated_at=bindparam("now", type_=Label.updated_at.type),
+            changes=Label.__table__.c.changes + 1)
+)
+
+
+def target(session: Session, *, slug: str, token: str, assignment_id: int, now: datetime,
+           idle_minutes: int | None) -> Target | None:
+    """The assignment, if the short path may write to it now; None sends the caller the full way."""
+    rows = session.execute(_TARGET, {"slug": slug, "token": token}).all()
+    mine = next((row for row in rows if row[3] == assignment_id), None)
+    if mine is None or mine[0] != "labelling" or mine[6] != "active":
+        return None
+    rules = AssignmentRules.of(version_facts(session, mine[2]), mine[1], idle_minutes=idle_minutes)
+    lease = timedelta(minutes=rules.lease_minutes)
+    renew_before = now + lease - min(RENEW_SLACK, lease / 2)
+    positions: dict[int, bool] = {}
+    for _, _, _, _, _, position, status, expires, completed, slot in rows:
+        positions[position] = positions.get(position, False) or status != "lapsed"
+        if status == "active" and (slot is None or (completed is None and (expires is None or expires < renew_before))):
+            return None  # a lease to renew (or a slot gone): `refresh_leases` does that
+    if not all(positions.values()):
+        return None  # a lapsed position awaits its replacement
+    return Target(study_slug=slug, assignment_id=assignment_id, plan=plan_facts(session, mine[4]))
+
+
+def _insert_or_retry(session: Session, statement: object, params: dict[str, object]) -> None:
+    """A unique-constraint race lost to a concurrent request reruns the transaction."""
+    try:
+        session.execute(statement, params)  # type: ignore[call-overload]
+    except IntegrityError as error:
+        raise RetryTransaction() from error
+
+
+def record_shown(session: Session, found: Target, *, step: int, now: datetime) -> None:
+    dialect = session.get_bind().dialect.name
+    _insert_or_retry(session, _SHOWN[dialect], {"aid": found.assignment_id, "step": step, "now": now})
+
+
+def record_label(session: Session, found: Target, *, step: int, value: int, now: datetime) -> int:
+    """Store or change the step's label; the value stored."""
+    state = session.execute(_STEP_STATE, {"aid": found.assignment_id, "step": step}).first()
+    if state is None:
+        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
+    shown_at, label_id, stored = state
+    if label_id is None:
+        _insert_or_retry(session, _NEW_LABEL, {"aid": found.assignment_id, "step": step, "value": value,
+                                               "action": found.plan.steps[step - 1], "shown_at": shown_at,
+                                               "now": now})
+    elif stored != value:
+        session.execute(_CHANGE_LABEL, {"label_id": label_id, "value": value, "now": now})
+    return value
