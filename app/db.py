@@ -30,6 +30,7 @@ import random
 import threading
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -222,13 +223,12 @@ HEALTH_REUSE_SECONDS = 0.5
 
 
 class _Limiters:
-    """Per event loop: the first-come-first-served queue for database threads, the threads
-    themselves (own tokens, so static files and other thread-pool users never delay them), and
-    two threads reserved for /healthz, with its last answer."""
+    """Per event loop: the first-come-first-served queue for database threads, and two threads
+    reserved for /healthz, with its last answer."""
 
     def __init__(self, threads: int) -> None:
-        self.queue = anyio.CapacityLimiter(threads)
-        self.threads = anyio.CapacityLimiter(threads)
+        # asyncio's semaphore wakes waiters in arrival order and lets no newcomer pass them.
+        self.queue = asyncio.Semaphore(threads)
         self.health = anyio.CapacityLimiter(2)
         self.health_check: asyncio.Future[bool] | None = None
         self.health_ok = False
@@ -244,6 +244,11 @@ class Database:
     exhausted the pool and everyone waited its 30 s timeout. Here the whole database part of a
     request is one function run in one thread hop; the connection is taken when that function
     first queries and given back when it returns.
+
+    The threads are this object's own executor (static files and other thread-pool users never
+    delay them), reached with asyncio's `run_in_executor`: anyio's `to_thread` with a capacity
+    limiter and a cancel scope cost the event loop about 0.1 ms more per request, a tenth of a
+    label's whole CPU.
     """
 
     def __init__(self, settings: Settings) -> None:
@@ -253,10 +258,11 @@ class Database:
         # A separate small engine for /healthz with short timeouts: it must answer while the
         # request threads are all busy, and quickly say 503 when the database is gone.
         self.health_engine = make_engine(settings, pool_size=2, timeout_seconds=settings.health_timeout_seconds)
+        self._threads = ThreadPoolExecutor(settings.db_threads, thread_name_prefix="database")
         self._limiters: dict[int, _Limiters] = {}
 
     def _limiters_of_this_loop(self) -> _Limiters:
-        # anyio primitives belong to one event loop; a server has one, tests may make several.
+        # asyncio and anyio primitives belong to one event loop; a server has one, tests may make several.
         loop = id(asyncio.get_running_loop())
         if loop not in self._limiters:
             self._limiters[loop] = _Limiters(self.settings.db_threads)
@@ -268,17 +274,21 @@ class Database:
         Waits at most `db_queue_timeout_seconds` for a thread, first come first served; then
         `DatabaseBusy`. A database that is locked or unreachable is `DatabaseBusy` too.
         """
-        limiters = self._limiters_of_this_loop()
-        with anyio.move_on_after(self.settings.db_queue_timeout_seconds) as waited:
-            await limiters.queue.acquire()
-        if waited.cancelled_caught:
-            raise DatabaseBusy()
+        queue = self._limiters_of_this_loop().queue
+        if queue.locked():  # else acquire() returns at once, and a timer would be wasted
+            try:
+                async with asyncio.timeout(self.settings.db_queue_timeout_seconds):
+                    await queue.acquire()
+            except TimeoutError:
+                raise DatabaseBusy() from None
+        else:
+            await queue.acquire()
         try:
-            # Not cancellable once started: a write that committed is always answered as such.
-            return await anyio.to_thread.run_sync(functools.partial(self._in_session, work, kwargs),
-                                                  limiter=limiters.threads)
+            done = asyncio.get_running_loop().run_in_executor(
+                self._threads, functools.partial(self._in_session, work, kwargs))
+            return await _uncancellable(done)
         finally:
-            limiters.queue.release()
+            queue.release()
 
     def _in_session(self, work: Callable[..., T], kwargs: dict[str, Any]) -> T:
         try:
@@ -314,5 +324,20 @@ class Database:
         return ok
 
     def dispose(self) -> None:
+        self._threads.shutdown(wait=True)
         self.engine.dispose()
         self.health_engine.dispose()
+
+
+async def _uncancellable(done: asyncio.Future[T]) -> T:
+    """The result of work that has started: a write that committed is always answered as such,
+    so a cancelled request still waits for it (and then ends cancelled)."""
+    cancelled = False
+    while not done.done():
+        try:
+            await asyncio.shield(done)
+        except asyncio.CancelledError:
+            cancelled = True
+    if cancelled:
+        raise asyncio.CancelledError()
+    return done.result()
