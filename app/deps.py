@@ -2,7 +2,7 @@
 
 None of these touches the database: a dependency that queried would be a thread-pool hop of
 its own, holding a connection while the request waits for the next hop (the launch-day pool
-exhaustion). The routes reach the database through `DatabaseDep` once per request.
+exhaustion). The routes reach the database through `Database.run` once per request.
 """
 
 from __future__ import annotations
@@ -71,6 +71,20 @@ def get_session(request: Request) -> Iterator[Session]:
         yield session
     finally:
         session.close()
+
+
+# The participant routes, which take most of a launch's requests, read these directly: each
+# FastAPI dependency is solved per request, and the two they used were a tenth of a label's CPU.
+def settings_of(request: Request) -> Settings:
+    return request.app.state.settings  # type: ignore[no-any-return]
+
+
+def database(request: Request) -> Database:
+    return request.app.state.db  # type: ignore[no-any-return]
+
+
+def limits_of(request: Request) -> Limits:
+    return request.app.state.limits  # type: ignore[no-any-return]
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]

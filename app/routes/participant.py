@@ -18,16 +18,16 @@ from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, RedirectResponse, Response
 
 from app.clock import utcnow
-
+from app.config import Settings
 from app.deps import (
     VISITOR_COOKIE,
-    DatabaseDep,
-    LimitsDep,
-    SettingsDep,
     client_address,
+    database,
+    limits_of,
     session_token,
     set_cookie,
     set_participant_cookie,
+    settings_of,
 )
 from app.errors import InvalidInput
 from app.forms import optional_whole_number, query_fields, read_form, whole_number
@@ -51,7 +51,7 @@ def _see_other(url: str) -> RedirectResponse:
     return RedirectResponse(url, status_code=303)
 
 
-def _page(request: Request, settings: SettingsDep, participant: ParticipantView, template: str,
+def _page(request: Request, settings: Settings, participant: ParticipantView, template: str,
           context: dict[str, Any], *, status_code: int = 200, block: str | None = None) -> Response:
     """A participant's page, with a fresh form token bound to their session and their resume code."""
     token = issue_form_token(settings.secret_key, participant.session_token)
@@ -60,13 +60,13 @@ def _page(request: Request, settings: SettingsDep, participant: ParticipantView,
                   status_code=status_code, block=block)
 
 
-def _entered(settings: SettingsDep, entered: Entered) -> Response:
+def _entered(settings: Settings, entered: Entered) -> Response:
     response = _see_other(entered.next_url)
     set_participant_cookie(response, settings, entered.slug, entered.session_token)
     return response
 
 
-def _form_token(request: Request, settings: SettingsDep, slug: str, fields: dict[str, str]) -> str | None:
+def _form_token(request: Request, settings: Settings, slug: str, fields: dict[str, str]) -> str | None:
     """Check the form's token against this browser's session cookie before any database work:
     the token is an HMAC of the cookie, so a forged or foreign form never reaches a thread."""
     token = session_token(request, slug)
@@ -82,14 +82,17 @@ def _assignment_id(raw: str) -> int:
 
 
 @router.api_route("/", methods=PAGE)
-async def landing(request: Request, db: DatabaseDep) -> Response:
+async def landing(request: Request) -> Response:
+    db = database(request)
     return render(request, "landing.html", {"studies": await db.run(pages.landing, now=utcnow())})
 
 
 @router.api_route("/s/{slug}", methods=PAGE)
-async def study_link(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def study_link(request: Request, slug: str) -> Response:
     """The study link. This browser's own participant resumes where they left off; anyone else,
     PROLIFIC_PID or not, sees the consent page (the answer is the same whether the PID is known)."""
+    db = database(request)
+    settings = settings_of(request)
     query = query_fields(request)
     prolific = ProlificParams.parse(query.get("PROLIFIC_PID"), query.get("STUDY_ID"), query.get("SESSION_ID"))
     found = await db.run(pages.study_link, slug=slug, token=session_token(request, slug), now=utcnow())
@@ -110,8 +113,10 @@ async def study_link(request: Request, slug: str, db: DatabaseDep, settings: Set
 
 
 @router.post("/s/{slug}/consent")
-async def give_consent(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep,
-                       limits: LimitsDep) -> Response:
+async def give_consent(request: Request, slug: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
+    limits = limits_of(request)
     fields = await read_form(request)
     visitor = request.cookies.get(VISITOR_COOKIE)
     check_form_token(settings.secret_key, visitor, fields.get("csrf"), max_age=settings.csrf_max_age_seconds)
@@ -141,7 +146,8 @@ async def give_consent(request: Request, slug: str, db: DatabaseDep, settings: S
 
 
 @router.api_route("/s/{slug}/resume", methods=PAGE)
-async def resume_form(request: Request, slug: str, settings: SettingsDep) -> Response:
+async def resume_form(request: Request, slug: str) -> Response:
+    settings = settings_of(request)
     visitor = request.cookies.get(VISITOR_COOKIE)
     if not pages.valid_token(visitor):
         visitor = new_secret()
@@ -152,8 +158,11 @@ async def resume_form(request: Request, slug: str, settings: SettingsDep) -> Res
 
 
 @router.post("/s/{slug}/resume")
-async def resume(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep, limits: LimitsDep) -> Response:
+async def resume(request: Request, slug: str) -> Response:
     """Continue on this device with the resume code the participant's pages show."""
+    db = database(request)
+    settings = settings_of(request)
+    limits = limits_of(request)
     fields = await read_form(request)
     check_form_token(settings.secret_key, request.cookies.get(VISITOR_COOKIE), fields.get("csrf"),
                      max_age=settings.csrf_max_age_seconds)
@@ -171,7 +180,9 @@ async def resume(request: Request, slug: str, db: DatabaseDep, settings: Setting
 
 
 @router.api_route("/s/{slug}/instructions", methods=PAGE)
-async def instructions(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def instructions(request: Request, slug: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     found = await db.run(pages.instructions_page, slug=slug, token=session_token(request, slug))
     if isinstance(found, Redirect):
         return _see_other(found.url)
@@ -180,7 +191,9 @@ async def instructions(request: Request, slug: str, db: DatabaseDep, settings: S
 
 
 @router.post("/s/{slug}/start")
-async def start(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def start(request: Request, slug: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     token = _form_token(request, settings, slug, await read_form(request))
     found = await db.run(actions.start, slug=slug, token=token, now=utcnow(), idle_minutes=settings.slot_idle_minutes)
     return _see_other(found.url)
@@ -190,8 +203,9 @@ async def start(request: Request, slug: str, db: DatabaseDep, settings: Settings
 
 
 @router.api_route("/s/{slug}/plans/{assignment_id}", methods=PAGE)
-async def plan_page(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
-                    settings: SettingsDep) -> Response:
+async def plan_page(request: Request, slug: str, assignment_id: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     query = query_fields(request)
     step = optional_whole_number(query.get("step"), "step")
     found = await db.run(pages.plan_page, slug=slug, token=session_token(request, slug),
@@ -203,9 +217,10 @@ async def plan_page(request: Request, slug: str, assignment_id: str, db: Databas
 
 
 @router.post("/s/{slug}/plans/{assignment_id}/shown")
-async def step_shown(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
-                     settings: SettingsDep) -> Response:
+async def step_shown(request: Request, slug: str, assignment_id: str) -> Response:
     """The animation showed a step (or, without JavaScript, "save labels and show the next step")."""
+    db = database(request)
+    settings = settings_of(request)
     fields = await read_form(request)
     token = _form_token(request, settings, slug, fields)
     number = _assignment_id(assignment_id)
@@ -219,8 +234,9 @@ async def step_shown(request: Request, slug: str, assignment_id: str, db: Databa
 
 
 @router.post("/s/{slug}/plans/{assignment_id}/labels")
-async def save_label(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
-                     settings: SettingsDep) -> Response:
+async def save_label(request: Request, slug: str, assignment_id: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     fields = await read_form(request)
     token = _form_token(request, settings, slug, fields)
     number = _assignment_id(assignment_id)
@@ -238,8 +254,9 @@ async def save_label(request: Request, slug: str, assignment_id: str, db: Databa
 
 
 @router.post("/s/{slug}/plans/{assignment_id}")
-async def submit_plan(request: Request, slug: str, assignment_id: str, db: DatabaseDep,
-                      settings: SettingsDep) -> Response:
+async def submit_plan(request: Request, slug: str, assignment_id: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     fields = await read_form(request)
     token = _form_token(request, settings, slug, fields)
     found = await db.run(actions.submit_plan, slug=slug, token=token, assignment_id=_assignment_id(assignment_id),
@@ -252,7 +269,9 @@ async def submit_plan(request: Request, slug: str, assignment_id: str, db: Datab
 
 
 @router.api_route("/s/{slug}/questionnaire", methods=PAGE)
-async def questionnaire(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def questionnaire(request: Request, slug: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     found = await db.run(pages.questionnaire_page, slug=slug, token=session_token(request, slug))
     if isinstance(found, Redirect):
         return _see_other(found.url)
@@ -262,7 +281,9 @@ async def questionnaire(request: Request, slug: str, db: DatabaseDep, settings: 
 
 
 @router.post("/s/{slug}/questionnaire")
-async def answer_questionnaire(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def answer_questionnaire(request: Request, slug: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     fields = await read_form(request)
     token = _form_token(request, settings, slug, fields)
     found = await db.run(actions.submit_questionnaire, slug=slug, token=token, fields=fields, now=utcnow())
@@ -270,7 +291,9 @@ async def answer_questionnaire(request: Request, slug: str, db: DatabaseDep, set
 
 
 @router.api_route("/s/{slug}/done", methods=PAGE)
-async def done(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def done(request: Request, slug: str) -> Response:
+    db = database(request)
+    settings = settings_of(request)
     found = await db.run(pages.done_page, slug=slug, token=session_token(request, slug))
     if isinstance(found, Redirect):
         return _see_other(found.url)
@@ -279,9 +302,11 @@ async def done(request: Request, slug: str, db: DatabaseDep, settings: SettingsD
 
 
 @router.api_route("/s/{slug}/full", methods=PAGE)
-async def no_places(request: Request, slug: str, db: DatabaseDep, settings: SettingsDep) -> Response:
+async def no_places(request: Request, slug: str) -> Response:
     """No plan had a free place when this participant started. Each visit checks again (the
     page reloads itself), so they get in as soon as idle participants' places come free."""
+    db = database(request)
+    settings = settings_of(request)
     found = await db.run(actions.recheck_places, slug=slug, token=session_token(request, slug), now=utcnow(),
                          idle_minutes=settings.slot_idle_minutes)
     if isinstance(found, Redirect):
