@@ -30,7 +30,7 @@ import random
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from sqlalchemy import and_, func, or_, select, update
+from sqlalchemy import and_, bindparam, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from app.db import RetryTransaction
@@ -234,8 +234,7 @@ def refresh_leases(session: Session, *, participant: Participant, now: datetime,
         .values(lease_expires_at=now + lease)
         .execution_options(synchronize_session=False)
     )
-    held = [Held(*row) for row in session.execute(
-        select(Assignment.id, Assignment.position, Assignment.status).where(Assignment.participant_id == participant.id))]
+    held = held_assignments(session, participant.id)
     covered = {a.position for a in held if a.status != "lapsed"}
     uncovered = sorted({a.position for a in held} - covered)
     if not uncovered:
@@ -244,6 +243,15 @@ def refresh_leases(session: Session, *, participant: Participant, now: datetime,
     rng = random.Random(participant.seed * 1_000_003 + len(held))
     claimed = _claim_plans(session, participant, rules, now, uncovered, rng)
     return held + [Held(a.id, a.position, a.status) for a in claimed]
+
+
+_HELD = select(Assignment.id, Assignment.position, Assignment.status).where(
+    Assignment.participant_id == bindparam("participant_id"))
+
+
+def held_assignments(session: Session, participant_id: int) -> list[Held]:
+    """The participant's assignments as the database has them now, as plain rows."""
+    return [Held(*row) for row in session.execute(_HELD, {"participant_id": participant_id})]
 
 
 def assignments_of(session: Session, participant: Participant) -> list[Assignment]:

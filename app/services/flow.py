@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime
 
-from sqlalchemy import and_, select
+from sqlalchemy import and_, bindparam, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
@@ -177,31 +177,74 @@ def _put_shown(session: Session, assignment: Assignment, step: int, now: datetim
     return row
 
 
-def _shown_steps(session: Session, assignment: Assignment) -> dict[int, StepShown]:
-    rows = session.scalars(select(StepShown).where(StepShown.assignment_id == assignment.id)).all()
-    return {r.step: r for r in rows}
+def _shown_at(session: Session, assignment_id: int) -> dict[int, datetime]:
+    """When each shown step of the assignment was first shown."""
+    return {step: at for step, at in session.execute(_SHOWN_AT, {"aid": assignment_id})}
 
 
-def _stored_labels(session: Session, assignment: Assignment) -> dict[int, Label]:
-    rows = session.scalars(
-        select(Label).where(Label.assignment_id == assignment.id).execution_options(populate_existing=True)
-    ).all()
-    return {r.step: r for r in rows}
+@dataclass(frozen=True)
+class StoredLabel:
+    id: int
+    value: int
 
 
-def _put_label(session: Session, assignment: Assignment, step: int, value: int, shown_at: datetime,
-               existing: Label | None, now: datetime) -> Label:
-    if existing is None:
-        label = Label(assignment_id=assignment.id, step=step, action=_steps(session, assignment)[step - 1],
-                      value=value, shown_at=shown_at, labelled_at=now, updated_at=now)
-        session.add(label)
-        flush_or_retry(session)
-        return label
-    if existing.value != value:
-        existing.value = value
-        existing.updated_at = now
-        existing.changes += 1
-    return existing
+def _stored_labels(session: Session, assignment_id: int) -> dict[int, StoredLabel]:
+    rows = session.execute(_LABELS, {"aid": assignment_id})
+    return {step: StoredLabel(label_id, value) for step, label_id, value in rows}
+
+
+# Labels are read and written as plain rows (no ORM objects): a plan's submit touches all of
+# them, and a participant labels every step, so these run more than any other statements.
+_SHOWN_AT = select(StepShown.step, StepShown.first_shown_at).where(StepShown.assignment_id == bindparam("aid"))
+_LABELS = select(Label.step, Label.id, Label.value).where(Label.assignment_id == bindparam("aid"))
+# The step's "shown" row and its label, if any, in one query (a label exists only for a step
+# that was shown).
+_STEP_STATE = (
+    select(StepShown.first_shown_at, Label.id, Label.value).select_from(StepShown)
+    .outerjoin(Label, and_(Label.assignment_id == StepShown.assignment_id, Label.step == StepShown.step))
+    .where(StepShown.assignment_id == bindparam("aid"), StepShown.step == bindparam("step"))
+)
+_LABEL_TABLE = Label.__table__
+_NEW_LABEL = _LABEL_TABLE.insert().values(
+    assignment_id=bindparam("aid"), step=bindparam("step"), action=bindparam("action"), value=bindparam("value"),
+    shown_at=bindparam("shown_at", type_=Label.shown_at.type),
+    labelled_at=bindparam("now", type_=Label.labelled_at.type), updated_at=bindparam("now", type_=Label.updated_at.type),
+    changes=0)
+_CHANGE_LABEL = (
+    update(_LABEL_TABLE).where(_LABEL_TABLE.c.id == bindparam("label_id"))
+    .values(value=bindparam("value"), updated_at=bindparam("now", type_=Label.updated_at.type),
+            changes=_LABEL_TABLE.c.changes + 1)
+)
+
+
+def _write_label(session: Session, *, assignment_id: int, plan: facts.PlanFacts, step: int, value: int,
+                 shown_at: datetime, stored: StoredLabel | None, now: datetime) -> None:
+    """Insert the step's label, or change it if `value` differs from the `stored` one."""
+    if stored is None:
+        try:
+            session.execute(_NEW_LABEL, {"aid": assignment_id, "step": step, "action": plan.steps[step - 1],
+                                         "value": value, "shown_at": shown_at, "now": now})
+        except IntegrityError as error:  # a concurrent request stored it first: rerun, then see theirs
+            raise RetryTransaction() from error
+    elif stored.value != value:
+        session.execute(_CHANGE_LABEL, {"label_id": stored.id, "value": value, "now": now})
+
+
+def set_label(session: Session, *, assignment_id: int, plan: facts.PlanFacts, step: int, value: int,
+              completed: bool, now: datetime) -> int:
+    """Store or change one step's label of an assignment its participant may write to (checked
+    by the caller; `completed` if it was submitted); the value stored."""
+    found = session.execute(_STEP_STATE, {"aid": assignment_id, "step": step}).first()
+    stored = StoredLabel(found[1], found[2]) if found is not None and found[1] is not None else None
+    if completed:
+        if stored is not None and stored.value == value:
+            return value
+        raise Conflict("This plan was already submitted; its labels can no longer change.")
+    if found is None:
+        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
+    _write_label(session, assignment_id=assignment_id, plan=plan, step=step, value=value, shown_at=found[0],
+                 stored=stored, now=now)
+    return value
 
 
 def parse_label_value(raw: str | None) -> int:
@@ -213,30 +256,12 @@ def parse_label_value(raw: str | None) -> int:
 
 
 def record_label(session: Session, *, participant: Participant, assignment: Assignment, step: int,
-                 value: int, now: datetime, idle_minutes: int | None = None, fresh: bool = False) -> Label:
-    """Store (or change, before submission) the label of one action."""
+                 value: int, now: datetime, idle_minutes: int | None = None, fresh: bool = False) -> int:
+    """Store (or change, before submission) the label of one action; the value stored."""
     _check_step(session, assignment, step)
     assignment = _writable(session, participant, assignment, now, idle_minutes, fresh)
-    return _set_label(session, assignment, step, value, now)
-
-
-def _set_label(session: Session, assignment: Assignment, step: int, value: int, now: datetime) -> Label:
-    # The step's "shown" row and its label, if any, in one query (a label exists only for a
-    # step that was shown).
-    found = session.execute(
-        select(StepShown.first_shown_at, Label).select_from(StepShown)
-        .outerjoin(Label, and_(Label.assignment_id == StepShown.assignment_id, Label.step == StepShown.step))
-        .where(StepShown.assignment_id == assignment.id, StepShown.step == step)
-        .execution_options(populate_existing=True)
-    ).first()
-    stored: Label | None = found[1] if found is not None else None
-    if assignment.status == "completed":
-        if stored is not None and stored.value == value:
-            return stored
-        raise Conflict("This plan was already submitted; its labels can no longer change.")
-    if found is None:
-        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
-    return _put_label(session, assignment, step, value, found[0], stored, now)
+    return set_label(session, assignment_id=assignment.id, plan=facts.plan_facts(session, assignment.plan_id),
+                     step=step, value=value, completed=assignment.status == "completed", now=now)
 
 
 def parse_plan_labels(form: Mapping[str, str], step_count: int) -> dict[int, int]:
@@ -256,8 +281,9 @@ def submit_plan(session: Session, *, participant: Participant, assignment: Assig
                 labels: dict[int, int], now: datetime, idle_minutes: int | None = None, fresh: bool = False) -> None:
     """Submit a plan's labels: every action labelled, every labelled step shown, then final."""
     assignment = _writable(session, participant, assignment, now, idle_minutes, fresh)
-    count = len(_steps(session, assignment))
-    stored = _stored_labels(session, assignment)
+    plan = facts.plan_facts(session, assignment.plan_id)
+    count = len(plan.steps)
+    stored = _stored_labels(session, assignment.id)
     if assignment.status == "completed":
         if all(step in stored and stored[step].value == v for step, v in labels.items()):
             return
@@ -269,18 +295,19 @@ def submit_plan(session: Session, *, participant: Participant, assignment: Assig
             f"Label every action before submitting: {len(missing)} of {count} still unlabelled "
             f"(step{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))})."
         )
-    shown = _shown_steps(session, assignment)
+    shown = _shown_at(session, assignment.id)
     unseen = [step for step in sorted(labels) if step not in shown]
     if unseen:
         raise InvalidInput(f"Steps {', '.join(map(str, unseen))} were not shown yet; watch the whole plan first.")
     for step, value in sorted(labels.items()):
-        _put_label(session, assignment, step, value, shown[step].first_shown_at, stored.get(step), now)
+        _write_label(session, assignment_id=assignment.id, plan=plan, step=step, value=value, shown_at=shown[step],
+                     stored=stored.get(step), now=now)
     if not pool.complete_slot(session, assignment=assignment, now=now):
         raise Conflict("This plan was given to another participant meanwhile; continue with your next plan.")
     assignment.status = "completed"
     assignment.completed_at = now
     session.flush()
-    _advance_if_done(session, participant, now, pool.assignments_of(session, participant))
+    _advance_if_done(session, participant, now, pool.held_assignments(session, participant.id))
 
 
 def parse_answers(form: Mapping[str, str], questions: list[dict[str, object]]) -> dict[str, str]:

@@ -22,14 +22,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from sqlalchemy import bindparam, select, update
+from sqlalchemy import bindparam, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.db import RetryTransaction
-from app.errors import Conflict
-from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
+from app.models import Assignment, Participant, PlanSlot, StepShown, Study
+from app.services import flow
 from app.services.assignment import RENEW_SLACK, AssignmentRules
 from app.services.facts import PlanFacts, plan_facts, version_facts
 
@@ -69,22 +69,6 @@ def _shown_upsert(insert):  # type: ignore[no-untyped-def]
 # The first time a step is shown is kept, the last one updated.
 _SHOWN = {"sqlite": _shown_upsert(sqlite.insert), "postgresql": _shown_upsert(postgresql.insert)}
 
-_STEP_STATE = (
-    select(StepShown.first_shown_at, Label.id, Label.value).select_from(StepShown)
-    .outerjoin(Label, (Label.assignment_id == StepShown.assignment_id) & (Label.step == StepShown.step))
-    .where(StepShown.assignment_id == bindparam("aid"), StepShown.step == bindparam("step"))
-)
-_NEW_LABEL = Label.__table__.insert().values(
-    assignment_id=bindparam("aid"), step=bindparam("step"), action=bindparam("action"), value=bindparam("value"),
-    shown_at=bindparam("shown_at", type_=Label.shown_at.type), labelled_at=bindparam("now", type_=Label.labelled_at.type),
-    updated_at=bindparam("now", type_=Label.updated_at.type), changes=0)
-_CHANGE_LABEL = (
-    update(Label.__table__).where(Label.__table__.c.id == bindparam("label_id"))
-    .values(value=bindparam("value"), updated_at=bindparam("now", type_=Label.updated_at.type),
-            changes=Label.__table__.c.changes + 1)
-)
-
-
 def target(session: Session, *, slug: str, token: str, assignment_id: int, now: datetime,
            idle_minutes: int | None) -> Target | None:
     """The assignment, if the short path may write to it now; None sends the caller the full way."""
@@ -120,14 +104,5 @@ def record_shown(session: Session, found: Target, *, step: int, now: datetime) -
 
 def record_label(session: Session, found: Target, *, step: int, value: int, now: datetime) -> int:
     """Store or change the step's label; the value stored."""
-    state = session.execute(_STEP_STATE, {"aid": found.assignment_id, "step": step}).first()
-    if state is None:
-        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
-    shown_at, label_id, stored = state
-    if label_id is None:
-        _insert_or_retry(session, _NEW_LABEL, {"aid": found.assignment_id, "step": step, "value": value,
-                                               "action": found.plan.steps[step - 1], "shown_at": shown_at,
-                                               "now": now})
-    elif stored != value:
-        session.execute(_CHANGE_LABEL, {"label_id": label_id, "value": value, "now": now})
-    return value
+    return flow.set_label(session, assignment_id=found.assignment_id, plan=found.plan, step=step, value=value,
+                          completed=False, now=now)

@@ -163,9 +163,9 @@ def save_label(session: Session, *, slug: str, token: str | None, assignment_id:
                                next_url=f"/s/{short.study_slug}/plans/{short.assignment_id}?step={step}#step-{step}")
         study, participant, assignment, _ = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                          plan_key=plan_key)
-        label = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,
-                                  now=now, idle_minutes=idle_minutes, fresh=True)
-        return LabelStored(step=step, value=label.value,
+        stored = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,
+                                   now=now, idle_minutes=idle_minutes, fresh=True)
+        return LabelStored(step=step, value=stored,
                            next_url=f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
 
     return run_write(session, work)
