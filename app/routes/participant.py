@@ -313,3 +313,9 @@ async def no_places(request: Request, slug: str) -> Response:
         return _see_other(found.url)
     return _page(request, settings, found.participant, "no_places.html",
                  {"study": found.study, "version": found.version})
+
+
+# FastAPI tries the routes in order, at a few microseconds each: the requests a participant
+# makes for every step (about 85% of a launch's) are tried first. No two paths here overlap.
+_PER_STEP = {"/s/{slug}/plans/{assignment_id}/shown", "/s/{slug}/plans/{assignment_id}/labels"}
+router.routes.sort(key=lambda route: getattr(route, "path", "") not in _PER_STEP)
