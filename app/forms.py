@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
+from urllib.parse import parse_qsl
 
 from fastapi import Request
 
 from app.errors import InvalidInput
 
 _DIGITS = re.compile(r"[0-9]{1,50}")
+URLENCODED = "application/x-www-form-urlencoded"
 
 
 def unique_fields(pairs: Iterable[tuple[str, object]], *, where: str) -> dict[str, str]:
@@ -31,7 +33,14 @@ def unique_fields(pairs: Iterable[tuple[str, object]], *, where: str) -> dict[st
 
 
 async def read_form(request: Request) -> dict[str, str]:
-    """The request's form fields, each name at most once."""
+    """The request's form fields, each name at most once.
+
+    A urlencoded body (every form of the participant pages) is split here, as Starlette's
+    parser would (names and values percent-decoded as UTF-8 from the body's bytes) at a
+    fraction of its cost per request; multipart bodies go through Starlette."""
+    if request.headers.get("content-type", "").split(";", 1)[0].strip().lower() == URLENCODED:
+        body = (await request.body()).decode("latin-1")
+        return unique_fields(parse_qsl(body, keep_blank_values=True), where="form")
     form = await request.form()
     try:
         return unique_fields(form.multi_items(), where="form")
