@@ -245,13 +245,15 @@ def refresh_leases(session: Session, *, participant: Participant, now: datetime,
     return held + [Held(a.id, a.position, a.status) for a in claimed]
 
 
-_HELD = select(Assignment.id, Assignment.position, Assignment.status).where(
-    Assignment.participant_id == bindparam("participant_id"))
+_ASSIGNMENTS = Assignment.__table__.c  # type: ignore[attr-defined]
+# Table columns: a plain Core statement, run on the session's connection.
+_HELD = select(_ASSIGNMENTS.id, _ASSIGNMENTS.position, _ASSIGNMENTS.status).where(
+    _ASSIGNMENTS.participant_id == bindparam("participant_id"))
 
 
 def held_assignments(session: Session, participant_id: int) -> list[Held]:
     """The participant's assignments as the database has them now, as plain rows."""
-    return [Held(*row) for row in session.execute(_HELD, {"participant_id": participant_id})]
+    return [Held(*row) for row in session.connection().execute(_HELD, {"participant_id": participant_id})]
 
 
 def assignments_of(session: Session, participant: Participant) -> list[Assignment]:

@@ -179,7 +179,7 @@ def _put_shown(session: Session, assignment: Assignment, step: int, now: datetim
 
 def _shown_at(session: Session, assignment_id: int) -> dict[int, datetime]:
     """When each shown step of the assignment was first shown."""
-    return {step: at for step, at in session.execute(_SHOWN_AT, {"aid": assignment_id})}
+    return {step: at for step, at in session.connection().execute(_SHOWN_AT, {"aid": assignment_id})}
 
 
 @dataclass(frozen=True)
@@ -189,31 +189,35 @@ class StoredLabel:
 
 
 def _stored_labels(session: Session, assignment_id: int) -> dict[int, StoredLabel]:
-    rows = session.execute(_LABELS, {"aid": assignment_id})
+    rows = session.connection().execute(_LABELS, {"aid": assignment_id})
     return {step: StoredLabel(label_id, value) for step, label_id, value in rows}
 
 
-# Labels are read and written as plain rows (no ORM objects): a plan's submit touches all of
-# them, and a participant labels every step, so these run more than any other statements.
-_SHOWN_AT = select(StepShown.step, StepShown.first_shown_at).where(StepShown.assignment_id == bindparam("aid"))
-_LABELS = select(Label.step, Label.id, Label.value).where(Label.assignment_id == bindparam("aid"))
+# Labels are read and written as plain rows, in Core statements on table columns built once (no
+# ORM objects, no ORM compile and result machinery): a plan's submit touches all of them, and a
+# participant labels every step, so these run more than any other statements.
+_SHOWN_TABLE = StepShown.__table__.c  # type: ignore[attr-defined]
+_LABEL_TABLE = Label.__table__
+_LABEL = _LABEL_TABLE.c
+_SHOWN_AT = select(_SHOWN_TABLE.step, _SHOWN_TABLE.first_shown_at).where(_SHOWN_TABLE.assignment_id == bindparam("aid"))
+_LABELS = select(_LABEL.step, _LABEL.id, _LABEL.value).where(_LABEL.assignment_id == bindparam("aid"))
 # The step's "shown" row and its label, if any, in one query (a label exists only for a step
 # that was shown).
 _STEP_STATE = (
-    select(StepShown.first_shown_at, Label.id, Label.value).select_from(StepShown)
-    .outerjoin(Label, and_(Label.assignment_id == StepShown.assignment_id, Label.step == StepShown.step))
-    .where(StepShown.assignment_id == bindparam("aid"), StepShown.step == bindparam("step"))
+    select(_SHOWN_TABLE.first_shown_at, _LABEL.id, _LABEL.value).select_from(StepShown.__table__)
+    .outerjoin(_LABEL_TABLE,
+               and_(_LABEL.assignment_id == _SHOWN_TABLE.assignment_id, _LABEL.step == _SHOWN_TABLE.step))
+    .where(_SHOWN_TABLE.assignment_id == bindparam("aid"), _SHOWN_TABLE.step == bindparam("step"))
 )
-_LABEL_TABLE = Label.__table__
 _NEW_LABEL = _LABEL_TABLE.insert().values(
     assignment_id=bindparam("aid"), step=bindparam("step"), action=bindparam("action"), value=bindparam("value"),
-    shown_at=bindparam("shown_at", type_=Label.shown_at.type),
-    labelled_at=bindparam("now", type_=Label.labelled_at.type), updated_at=bindparam("now", type_=Label.updated_at.type),
+    shown_at=bindparam("shown_at", type_=_LABEL.shown_at.type),
+    labelled_at=bindparam("now", type_=_LABEL.labelled_at.type), updated_at=bindparam("now", type_=_LABEL.updated_at.type),
     changes=0)
 _CHANGE_LABEL = (
-    update(_LABEL_TABLE).where(_LABEL_TABLE.c.id == bindparam("label_id"))
-    .values(value=bindparam("value"), updated_at=bindparam("now", type_=Label.updated_at.type),
-            changes=_LABEL_TABLE.c.changes + 1)
+    update(_LABEL_TABLE).where(_LABEL.id == bindparam("label_id"))
+    .values(value=bindparam("value"), updated_at=bindparam("now", type_=_LABEL.updated_at.type),
+            changes=_LABEL.changes + 1)
 )
 
 
@@ -222,19 +226,20 @@ def _write_label(session: Session, *, assignment_id: int, plan: facts.PlanFacts,
     """Insert the step's label, or change it if `value` differs from the `stored` one."""
     if stored is None:
         try:
-            session.execute(_NEW_LABEL, {"aid": assignment_id, "step": step, "action": plan.steps[step - 1],
-                                         "value": value, "shown_at": shown_at, "now": now})
+            session.connection().execute(_NEW_LABEL, {
+                "aid": assignment_id, "step": step, "action": plan.steps[step - 1], "value": value,
+                "shown_at": shown_at, "now": now})
         except IntegrityError as error:  # a concurrent request stored it first: rerun, then see theirs
             raise RetryTransaction() from error
     elif stored.value != value:
-        session.execute(_CHANGE_LABEL, {"label_id": stored.id, "value": value, "now": now})
+        session.connection().execute(_CHANGE_LABEL, {"label_id": stored.id, "value": value, "now": now})
 
 
 def set_label(session: Session, *, assignment_id: int, plan: facts.PlanFacts, step: int, value: int,
               completed: bool, now: datetime) -> int:
     """Store or change one step's label of an assignment its participant may write to (checked
     by the caller; `completed` if it was submitted); the value stored."""
-    found = session.execute(_STEP_STATE, {"aid": assignment_id, "step": step}).first()
+    found = session.connection().execute(_STEP_STATE, {"aid": assignment_id, "step": step}).first()
     stored = StoredLabel(found[1], found[2]) if found is not None and found[1] is not None else None
     if completed:
         if stored is not None and stored.value == value:

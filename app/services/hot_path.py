@@ -43,36 +43,41 @@ class Target:
     plan: PlanFacts
 
 
-# The participant (by study slug and session cookie) with every assignment and its slot's lease.
-_TARGET = (
-    select(Participant.stage, Participant.phase, Participant.study_version_id, Assignment.id, Assignment.plan_id,
-           Assignment.position, Assignment.status, PlanSlot.lease_expires_at, PlanSlot.completed_at,
-           PlanSlot.id)
-    .select_from(Study)
-    .join(Participant, Participant.study_id == Study.id)
-    .join(Assignment, Assignment.participant_id == Participant.id)
-    .outerjoin(PlanSlot, PlanSlot.assignment_id == Assignment.id)
-    .where(Study.slug == bindparam("slug"), Participant.session_token == bindparam("token"))
-)
+_STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _SLOTS, _SHOWN_TABLE = (
+    model.__table__.c for model in (Study, Participant, Assignment, PlanSlot, StepShown))  # type: ignore[attr-defined]
 
-_SHOWN_VALUES = {"assignment_id": bindparam("aid"), "step": bindparam("step"),
-                 "first_shown_at": bindparam("now", type_=StepShown.first_shown_at.type),
-                 "last_shown_at": bindparam("now", type_=StepShown.last_shown_at.type)}
+# The participant (by study slug and session cookie) with every assignment and its slot's lease.
+# Table columns, not ORM attributes: the statement then runs as plain Core (no ORM compile
+# and result machinery), on the session's connection.
+_TARGET = (
+    select(_PARTICIPANTS.stage, _PARTICIPANTS.phase, _PARTICIPANTS.study_version_id, _ASSIGNMENTS.id,
+           _ASSIGNMENTS.plan_id, _ASSIGNMENTS.position, _ASSIGNMENTS.status, _SLOTS.lease_expires_at,
+           _SLOTS.completed_at, _SLOTS.id)
+    .select_from(Study.__table__)
+    .join(Participant.__table__, _PARTICIPANTS.study_id == _STUDIES.id)
+    .join(Assignment.__table__, _ASSIGNMENTS.participant_id == _PARTICIPANTS.id)
+    .outerjoin(PlanSlot.__table__, _SLOTS.assignment_id == _ASSIGNMENTS.id)
+    .where(_STUDIES.slug == bindparam("slug"), _PARTICIPANTS.session_token == bindparam("token"))
+)
 
 
 def _shown_upsert(insert):  # type: ignore[no-untyped-def]
-    statement = insert(StepShown).values(_SHOWN_VALUES)
-    return statement.on_conflict_do_update(index_elements=[StepShown.assignment_id, StepShown.step],
+    statement = insert(StepShown.__table__).values(
+        assignment_id=bindparam("aid"), step=bindparam("step"),
+        first_shown_at=bindparam("now", type_=_SHOWN_TABLE.first_shown_at.type),
+        last_shown_at=bindparam("now", type_=_SHOWN_TABLE.last_shown_at.type))
+    return statement.on_conflict_do_update(index_elements=[_SHOWN_TABLE.assignment_id, _SHOWN_TABLE.step],
                                            set_={"last_shown_at": statement.excluded.last_shown_at})
 
 
 # The first time a step is shown is kept, the last one updated.
 _SHOWN = {"sqlite": _shown_upsert(sqlite.insert), "postgresql": _shown_upsert(postgresql.insert)}
 
+
 def target(session: Session, *, slug: str, token: str, assignment_id: int, now: datetime,
            idle_minutes: int | None) -> Target | None:
     """The assignment, if the short path may write to it now; None sends the caller the full way."""
-    rows = session.execute(_TARGET, {"slug": slug, "token": token}).all()
+    rows = session.connection().execute(_TARGET, {"slug": slug, "token": token}).all()
     mine = next((row for row in rows if row[3] == assignment_id), None)
     if mine is None or mine[0] != "labelling" or mine[6] != "active":
         return None
@@ -92,14 +97,14 @@ def target(session: Session, *, slug: str, token: str, assignment_id: int, now: 
 def _insert_or_retry(session: Session, statement: object, params: dict[str, object]) -> None:
     """A unique-constraint race lost to a concurrent request reruns the transaction."""
     try:
-        session.execute(statement, params)  # type: ignore[call-overload]
+        session.connection().execute(statement, params)  # type: ignore[call-overload]
     except IntegrityError as error:
         raise RetryTransaction() from error
 
 
 def record_shown(session: Session, found: Target, *, step: int, now: datetime) -> None:
-    dialect = session.get_bind().dialect.name
-    _insert_or_retry(session, _SHOWN[dialect], {"aid": found.assignment_id, "step": step, "now": now})
+    connection = session.connection()
+    _insert_or_retry(session, _SHOWN[connection.dialect.name], {"aid": found.assignment_id, "step": step, "now": now})
 
 
 def record_label(session: Session, found: Target, *, step: int, value: int, now: datetime) -> int:
