@@ -22,14 +22,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from sqlalchemy import bindparam, select
+from sqlalchemy import Integer, SmallInteger, String, bindparam, case, literal, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.db import RetryTransaction
-from app.models import Assignment, Participant, PlanSlot, StepShown, Study
-from app.services import flow
+from app.errors import Conflict
+from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
 from app.services.assignment import RENEW_SLACK, AssignmentRules
 from app.services.facts import PlanFacts, plan_facts, version_facts
 
@@ -74,6 +74,30 @@ def _shown_upsert(insert):  # type: ignore[no-untyped-def]
 _SHOWN = {"sqlite": _shown_upsert(sqlite.insert), "postgresql": _shown_upsert(postgresql.insert)}
 
 
+def _label_upsert(insert):  # type: ignore[no-untyped-def]
+    """Insert the label with the step's first-shown time, or change its value (counting the change
+    and its time only when the value differs); nothing when the step was never shown."""
+    label = Label.__table__.c  # type: ignore[attr-defined]
+    stamp = bindparam("now", type_=label.labelled_at.type)
+    source = select(bindparam("aid", type_=Integer), bindparam("step", type_=Integer),
+                    bindparam("action", type_=String), bindparam("value", type_=SmallInteger),
+                    _SHOWN_TABLE.first_shown_at, stamp, stamp, literal(0, Integer)).where(
+        _SHOWN_TABLE.assignment_id == bindparam("aid", type_=Integer),
+        _SHOWN_TABLE.step == bindparam("step", type_=Integer))
+    statement = insert(Label.__table__).from_select(
+        ["assignment_id", "step", "action", "value", "shown_at", "labelled_at", "updated_at", "changes"], source)
+    changed = label.value != statement.excluded.value
+    return statement.on_conflict_do_update(
+        index_elements=[label.assignment_id, label.step],
+        set_={"value": statement.excluded.value,
+              "updated_at": case((changed, statement.excluded.updated_at), else_=label.updated_at),
+              "changes": label.changes + case((changed, 1), else_=0)},
+    ).returning(label.value)
+
+
+_LABEL = {"sqlite": _label_upsert(sqlite.insert), "postgresql": _label_upsert(postgresql.insert)}
+
+
 def target(session: Session, *, slug: str, token: str, assignment_id: int, now: datetime,
            idle_minutes: int | None) -> Target | None:
     """The assignment, if the short path may write to it now; None sends the caller the full way."""
@@ -108,6 +132,11 @@ def record_shown(session: Session, found: Target, *, step: int, now: datetime) -
 
 
 def record_label(session: Session, found: Target, *, step: int, value: int, now: datetime) -> int:
-    """Store or change the step's label; the value stored."""
-    return flow.set_label(session, assignment_id=found.assignment_id, plan=found.plan, step=step, value=value,
-                          completed=False, now=now)
+    """Store or change the step's label in one statement; the value stored."""
+    connection = session.connection()
+    stored = connection.execute(_LABEL[connection.dialect.name], {
+        "aid": found.assignment_id, "step": step, "action": found.plan.steps[step - 1], "value": value,
+        "now": now}).scalar()
+    if stored is None:  # no "shown" row to take the time from
+        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
+    return int(stored)

@@ -14,7 +14,7 @@ from datetime import datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db import run_write
+from app.db import run_short_write, run_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
@@ -132,13 +132,20 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
     """The animation showed `step`. Without JavaScript this is the "show next step" button of
     the plan form, so the labels ticked so far are saved in the same transaction."""
 
+    def short(s: Session) -> Redirect | None:
+        found = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+                              now=now, idle_minutes=idle_minutes)
+        if found is None:
+            return None
+        hot_path.record_shown(s, found, step=step, now=now)
+        return Redirect(f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
+
+    if not any(name.startswith("label-") for name in labels):  # the animation's notice, no labels with it
+        done = run_short_write(session, short)
+        if done is not None:
+            return done
+
     def work(s: Session) -> Redirect:
-        if not any(name.startswith("label-") for name in labels):  # the animation's notice, no labels with it
-            short = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key,
-                                  step=step, now=now, idle_minutes=idle_minutes)
-            if short is not None:
-                hot_path.record_shown(s, short, step=step, now=now)
-                return Redirect(f"/s/{short.study_slug}/plans/{short.assignment_id}?step={step}#step-{step}")
         study, participant, assignment, plan = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                             plan_key=plan_key)
         parsed = flow.parse_plan_labels(labels, len(plan.steps))
@@ -154,13 +161,20 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
 
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
-    def work(s: Session) -> LabelStored:
-        short = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+    def short(s: Session) -> LabelStored | None:
+        found = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
                               now=now, idle_minutes=idle_minutes)
-        if short is not None:
-            stored = hot_path.record_label(s, short, step=step, value=value, now=now)
-            return LabelStored(step=step, value=stored,
-                               next_url=f"/s/{short.study_slug}/plans/{short.assignment_id}?step={step}#step-{step}")
+        if found is None:
+            return None
+        stored = hot_path.record_label(s, found, step=step, value=value, now=now)
+        return LabelStored(step=step, value=stored,
+                           next_url=f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
+
+    done = run_short_write(session, short)
+    if done is not None:
+        return done
+
+    def work(s: Session) -> LabelStored:
         study, participant, assignment, _ = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                          plan_key=plan_key)
         stored = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,

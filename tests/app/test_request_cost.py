@@ -1,0 +1,91 @@
+"""What the requests a participant makes for every step ("shown", label) cost the database: they
+are about 85% of a launch's requests, and their statements were most of the server's CPU (issue 8,
+goal (a)). The usual case takes two statements, plus BEGIN IMMEDIATE on SQLite (PostgreSQL runs
+them in autocommit); a lease due for renewal still goes the full way and is renewed."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from datetime import timedelta
+
+from fastapi.testclient import TestClient
+from sqlalchemy import event, select, update
+from sqlalchemy.orm import Session
+from webtest_support import OnPlan
+
+from app.clock import utcnow
+from app.config import Settings
+from app.models import Label, PlanSlot, StepShown
+
+JSON = {"Accept": "application/json"}
+
+
+@contextmanager
+def statements(client: TestClient) -> Iterator[list[str]]:
+    """The SQL the app's request engine sends while the block runs."""
+    engine = client.app.state.db.engine  # type: ignore[attr-defined]
+    sent: list[str] = []
+
+    def note(_conn, _cursor, statement, _params, _context, _many):  # type: ignore[no-untyped-def]
+        sent.append(statement)
+
+    event.listen(engine, "before_cursor_execute", note)
+    try:
+        yield sent
+    finally:
+        event.remove(engine, "before_cursor_execute", note)
+
+
+def test_shown_and_label_take_two_statements_in_the_usual_case(on_first_plan: OnPlan, client: TestClient,
+                                                                settings: Settings, engine) -> None:
+    _, plan, token, key = on_first_plan
+    form = {"csrf": token, "plan": key}
+    client.post(f"{plan.url.path}/shown", data=form | {"step": "1"}, headers=JSON)  # warm the caches
+    begin = 1 if settings.is_sqlite else 0  # BEGIN IMMEDIATE; PostgreSQL runs them in autocommit
+    with statements(client) as sent:
+        assert client.post(f"{plan.url.path}/shown", data=form | {"step": "2"}, headers=JSON).status_code == 200
+    assert len(sent) == 2 + begin, sent
+    with statements(client) as sent:
+        r = client.post(f"{plan.url.path}/labels", data=form | {"step": "2", "value": "1"}, headers=JSON)
+    assert r.status_code == 200 and r.json()["saved"] is True
+    assert len(sent) == 2 + begin, sent
+    with Session(engine) as s:
+        label = s.scalar(select(Label))
+        shown = s.scalar(select(StepShown).where(StepShown.step == 2))
+        assert (label.step, label.value, label.changes, label.shown_at) == (2, 1, 0, shown.first_shown_at)
+
+
+def test_the_same_label_again_is_no_change_and_another_value_is_one(on_first_plan: OnPlan, client: TestClient,
+                                                                    engine) -> None:
+    _, plan, token, key = on_first_plan
+    form = {"csrf": token, "plan": key, "step": "1"}
+    client.post(f"{plan.url.path}/shown", data=form, headers=JSON)
+    first_shown = client.post(f"{plan.url.path}/shown", data=form, headers=JSON)
+    assert first_shown.status_code == 200
+    for value in ("0", "0"):
+        assert client.post(f"{plan.url.path}/labels", data=form | {"value": value}, headers=JSON).status_code == 200
+    with Session(engine) as s:
+        label = s.scalar(select(Label))
+        assert (label.value, label.changes, label.updated_at) == (0, 0, label.labelled_at)
+        assert s.scalar(select(StepShown.first_shown_at)) <= s.scalar(select(StepShown.last_shown_at))
+    assert client.post(f"{plan.url.path}/labels", data=form | {"value": "1"}, headers=JSON).status_code == 200
+    with Session(engine) as s:
+        label = s.scalar(select(Label))
+        assert (label.value, label.changes) == (1, 1) and label.updated_at >= label.labelled_at
+
+
+def test_a_lease_due_for_renewal_is_renewed_by_the_next_label(on_first_plan: OnPlan, client: TestClient,
+                                                             engine) -> None:
+    _, plan, token, key = on_first_plan
+    form = {"csrf": token, "plan": key, "step": "1"}
+    client.post(f"{plan.url.path}/shown", data=form, headers=JSON)
+    soon = utcnow() + timedelta(seconds=30)
+    with Session(engine) as s:
+        s.execute(update(PlanSlot).where(PlanSlot.assignment_id.is_not(None)).values(lease_expires_at=soon))
+        s.commit()
+    assert client.post(f"{plan.url.path}/labels", data=form | {"value": "1"}, headers=JSON).status_code == 200
+    with Session(engine) as s:
+        leases = s.scalars(select(PlanSlot.lease_expires_at).where(PlanSlot.assignment_id.is_not(None))).all()
+        assert leases and all(lease > soon + timedelta(minutes=1) for lease in leases)
+        assert s.scalar(select(Label.value)) == 1
