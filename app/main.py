@@ -179,7 +179,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         db.dispose()
 
-    app = FastAPI(title="Explicable", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
+    # No OpenTelemetry here: without this FastAPI looks up the tracer, meter and logger providers
+    # (environment variables) on every request, a few percent of a label's CPU.
+    app = FastAPI(title="Explicable", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan,
+                  telemetry={"tracing": False, "metrics": False, "logs": False, "operation_spans": False})
     app.state.settings = settings
     app.state.db = db
     app.state.engine = db.engine
