@@ -94,6 +94,11 @@ class Participant:
         self.client = httpx.AsyncClient(base_url=base, timeout=120, follow_redirects=False, verify=TLS,
                                         limits=httpx.Limits(max_connections=1))
         self.slug, self.pid, self.stats, self.think = slug, pid, stats, think
+        # The cookies, kept here as a browser keeps them (every request of the flow is under the
+        # participant cookie's path /s/<slug>): httpx's own jar (http.cookiejar) matched domain
+        # and path per request at ~0.1 ms of the client's CPU, which the healthz clients,
+        # without cookies, never pay.
+        self.cookies: dict[str, str] = {}
 
     async def pause(self) -> None:
         if self.think[1] > 0:
@@ -101,20 +106,39 @@ class Participant:
 
     async def send(self, kind: str, method: str, url: str, **kwargs: object) -> httpx.Response:
         """One request, retried on 503 (after Retry-After) and while the server is down."""
+        extra = dict(kwargs.pop("headers", None) or {})  # type: ignore[call-overload]
         for _ in range(600):
+            headers = dict(extra)
+            if self.cookies:
+                headers["Cookie"] = "; ".join(f"{name}={value}" for name, value in self.cookies.items())
             started = time.perf_counter()
             try:
-                response = await self.client.request(method, url, **kwargs)  # type: ignore[arg-type]
+                response = await self.client.request(method, url, headers=headers, **kwargs)  # type: ignore[arg-type]
             except httpx.TransportError as error:
                 self.stats.note(kind, time.perf_counter() - started, type(error).__name__)
                 await asyncio.sleep(0.5)
                 continue
             self.stats.note(kind, time.perf_counter() - started, response.status_code)
+            self.keep_cookies(response)
             if response.status_code == 503:
                 await asyncio.sleep(float(response.headers.get("retry-after", "1")))
                 continue
             return response
         raise RuntimeError(f"{self.pid}: {kind} never succeeded")
+
+    def keep_cookies(self, response: httpx.Response) -> None:
+        """Take the response's Set-Cookie headers into `cookies` (and out of httpx's jar)."""
+        set_cookies = response.headers.get_list("set-cookie")
+        if not set_cookies:
+            return
+        for header in set_cookies:
+            pair, _, attributes = header.partition(";")
+            name, _, value = pair.strip().partition("=")
+            if "max-age=0" in attributes.lower().replace(" ", ""):
+                self.cookies.pop(name, None)
+            else:
+                self.cookies[name] = value.strip('"')
+        self.client.cookies.clear()
 
     async def get_page(self, kind: str, url: str) -> httpx.Response:
         response = await self.send(kind, "GET", url)
