@@ -74,6 +74,13 @@ def _form_token(request: Request, settings: Settings, slug: str, fields: dict[st
     return token
 
 
+def _plan_address(request: Request) -> tuple[str, str]:
+    """The slug and assignment id of a per-step route, as the path has them: read here rather
+    than declared, since FastAPI solves declared parameters anew on every request and these two
+    routes take most of a launch's requests (both are checked where they are used)."""
+    return request.path_params["slug"], request.path_params["assignment_id"]
+
+
 def _assignment_id(raw: str) -> int:
     return whole_number(raw, "assignment id")
 
@@ -217,8 +224,9 @@ async def plan_page(request: Request, slug: str, assignment_id: str) -> Response
 
 
 @router.post("/s/{slug}/plans/{assignment_id}/shown")
-async def step_shown(request: Request, slug: str, assignment_id: str) -> Response:
+async def step_shown(request: Request) -> Response:
     """The animation showed a step (or, without JavaScript, "save labels and show the next step")."""
+    slug, assignment_id = _plan_address(request)
     db = database(request)
     settings = settings_of(request)
     fields = await read_form(request)
@@ -234,7 +242,8 @@ async def step_shown(request: Request, slug: str, assignment_id: str) -> Respons
 
 
 @router.post("/s/{slug}/plans/{assignment_id}/labels")
-async def save_label(request: Request, slug: str, assignment_id: str) -> Response:
+async def save_label(request: Request) -> Response:
+    slug, assignment_id = _plan_address(request)
     db = database(request)
     settings = settings_of(request)
     fields = await read_form(request)
