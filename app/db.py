@@ -349,7 +349,10 @@ class Database:
         return ok
 
     def dispose(self) -> None:
+        """Give back every connection. The app may be served again (a test's second client):
+        a fresh executor starts its threads only when a request needs one."""
         self._threads.shutdown(wait=True)
+        self._threads = ThreadPoolExecutor(self.settings.db_threads, thread_name_prefix="database")
         self.engine.dispose()
         self.health_engine.dispose()
 

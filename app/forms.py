@@ -39,8 +39,12 @@ async def read_form(request: Request) -> dict[str, str]:
     parser would (names and values percent-decoded as UTF-8 from the body's bytes) at a
     fraction of its cost per request; multipart bodies go through Starlette."""
     if request.headers.get("content-type", "").split(";", 1)[0].strip().lower() == URLENCODED:
-        body = (await request.body()).decode("latin-1")
-        return unique_fields(parse_qsl(body, keep_blank_values=True), where="form")
+        try:
+            body = await request.body()
+        except RuntimeError:  # "Stream consumed": a dependency parsed the form already; use its copy
+            pass
+        else:
+            return unique_fields(parse_qsl(body.decode("latin-1"), keep_blank_values=True), where="form")
     form = await request.form()
     try:
         return unique_fields(form.multi_items(), where="form")
