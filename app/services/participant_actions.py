@@ -14,18 +14,21 @@ from datetime import datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db import run_write
+from app.db import run_short_write, run_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
-from app.services import flow
+from app.services import flow, hot_path
 from app.services.facts import PlanFacts, plan_facts
 from app.services.participant_pages import (
+    MAX_ID,
     current_url,
     find_participant,
     find_plan_target,
     find_study,
     no_places_page,
+    valid_slug,
+    valid_token,
 )
 from app.services.views import Entered, LabelStored, NoPlacesPage, Redirect
 
@@ -101,16 +104,46 @@ def _plan_target(session: Session, *, slug: str, token: str | None, assignment_i
     the write needs not read them again), and the plan the form must be for."""
     study, participant, assignment = find_plan_target(session, slug=slug, token=token, assignment_id=assignment_id)
     plan = plan_facts(session, assignment.plan_id)
+    _check_plan_key(plan, plan_key)
+    return study, participant, assignment, plan
+
+
+def _check_plan_key(plan: PlanFacts, plan_key: str) -> None:
     if plan_key != plan.key:
         raise InvalidInput(f"This form is for plan {plan_key[:200]!r}, not for the plan at this address; "
                            "reload the page.")
-    return study, participant, assignment, plan
+
+
+def _short_target(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
+                  step: int, now: datetime, idle_minutes: int) -> hot_path.Target | None:
+    """The plan form's assignment when `hot_path` can serve it (its key and step checked), else None."""
+    if token is None or not (valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID):
+        return None
+    found = hot_path.target(session, slug=slug, token=token, assignment_id=assignment_id, now=now,
+                            idle_minutes=idle_minutes)
+    if found is not None:
+        _check_plan_key(found.plan, plan_key)
+        flow.check_step(found.plan, step)
+    return found
 
 
 def step_shown(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, labels: Mapping[str, str], now: datetime, idle_minutes: int) -> Redirect:
     """The animation showed `step`. Without JavaScript this is the "show next step" button of
     the plan form, so the labels ticked so far are saved in the same transaction."""
+
+    def short(s: Session) -> Redirect | None:
+        found = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+                              now=now, idle_minutes=idle_minutes)
+        if found is None:
+            return None
+        hot_path.record_shown(s, found, step=step, now=now)
+        return Redirect(f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
+
+    if not any(name.startswith("label-") for name in labels):  # the animation's notice, no labels with it
+        done = run_short_write(session, short)
+        if done is not None:
+            return done
 
     def work(s: Session) -> Redirect:
         study, participant, assignment, plan = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
@@ -128,12 +161,25 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
 
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
+    def short(s: Session) -> LabelStored | None:
+        found = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+                              now=now, idle_minutes=idle_minutes)
+        if found is None:
+            return None
+        stored = hot_path.record_label(s, found, step=step, value=value, now=now)
+        return LabelStored(step=step, value=stored,
+                           next_url=f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
+
+    done = run_short_write(session, short)
+    if done is not None:
+        return done
+
     def work(s: Session) -> LabelStored:
         study, participant, assignment, _ = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                          plan_key=plan_key)
-        label = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,
-                                  now=now, idle_minutes=idle_minutes, fresh=True)
-        return LabelStored(step=step, value=label.value,
+        stored = flow.record_label(s, participant=participant, assignment=assignment, step=step, value=value,
+                                   now=now, idle_minutes=idle_minutes, fresh=True)
+        return LabelStored(step=step, value=stored,
                            next_url=f"/s/{study.slug}/plans/{assignment.id}?step={step}#step-{step}")
 
     return run_write(session, work)

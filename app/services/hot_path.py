@@ -1,0 +1,142 @@
+"""The common case of the two requests a participant makes most ("step shown", "label"), in a
+few prebuilt Core statements.
+
+A participant labelling a plan sends one "shown" and one label per step: about 85% of a launch's
+requests. Through the ORM each cost seven statements and three loaded objects (the target query,
+the lease renewal, the assignments' states, the step's row, the write, BEGIN and COMMIT), and
+building and compiling those statements was most of the server's CPU per request. Here one
+query reads the participant and all their assignments with their slots' leases; when that shows
+the usual case (labelling, the plan active, every position covered, no lease due for renewal)
+the write follows at once: "shown" is one upsert, a label one read and one write. Anything
+else (a lease due, a lapsed or completed plan, another stage, an id that is not theirs) returns
+None before anything was written, and the caller takes the full path of `app.services.flow`,
+which handles every case. The statements are built once: SQLAlchemy memoizes a statement
+object's cache key, so executing one again skips building and compiling it.
+
+Skipping the renewal is safe because a lease that needs none ends at least
+`lease - RENEW_SLACK` from now: nobody can take the slot over before this transaction commits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+
+from sqlalchemy import Integer, SmallInteger, String, bindparam, case, literal, select
+from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app.db import RetryTransaction
+from app.errors import Conflict
+from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
+from app.services.assignment import RENEW_SLACK, AssignmentRules
+from app.services.facts import PlanFacts, plan_facts, version_facts
+
+
+@dataclass(frozen=True)
+class Target:
+    """The participant's assignment a plan form is for, when the short path can serve it."""
+
+    study_slug: str
+    assignment_id: int
+    plan: PlanFacts
+
+
+_STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _SLOTS, _SHOWN_TABLE = (
+    model.__table__.c for model in (Study, Participant, Assignment, PlanSlot, StepShown))  # type: ignore[attr-defined]
+
+# The participant (by study slug and session cookie) with every assignment and its slot's lease.
+# Table columns, not ORM attributes: the statement then runs as plain Core (no ORM compile
+# and result machinery), on the session's connection.
+_TARGET = (
+    select(_PARTICIPANTS.stage, _PARTICIPANTS.phase, _PARTICIPANTS.study_version_id, _ASSIGNMENTS.id,
+           _ASSIGNMENTS.plan_id, _ASSIGNMENTS.position, _ASSIGNMENTS.status, _SLOTS.lease_expires_at,
+           _SLOTS.completed_at, _SLOTS.id)
+    .select_from(Study.__table__)
+    .join(Participant.__table__, _PARTICIPANTS.study_id == _STUDIES.id)
+    .join(Assignment.__table__, _ASSIGNMENTS.participant_id == _PARTICIPANTS.id)
+    .outerjoin(PlanSlot.__table__, _SLOTS.assignment_id == _ASSIGNMENTS.id)
+    .where(_STUDIES.slug == bindparam("slug"), _PARTICIPANTS.session_token == bindparam("token"))
+)
+
+
+def _shown_upsert(insert):  # type: ignore[no-untyped-def]
+    statement = insert(StepShown.__table__).values(
+        assignment_id=bindparam("aid"), step=bindparam("step"),
+        first_shown_at=bindparam("now", type_=_SHOWN_TABLE.first_shown_at.type),
+        last_shown_at=bindparam("now", type_=_SHOWN_TABLE.last_shown_at.type))
+    return statement.on_conflict_do_update(index_elements=[_SHOWN_TABLE.assignment_id, _SHOWN_TABLE.step],
+                                           set_={"last_shown_at": statement.excluded.last_shown_at})
+
+
+# The first time a step is shown is kept, the last one updated.
+_SHOWN = {"sqlite": _shown_upsert(sqlite.insert), "postgresql": _shown_upsert(postgresql.insert)}
+
+
+def _label_upsert(insert):  # type: ignore[no-untyped-def]
+    """Insert the label with the step's first-shown time, or change its value (counting the change
+    and its time only when the value differs); nothing when the step was never shown."""
+    label = Label.__table__.c  # type: ignore[attr-defined]
+    stamp = bindparam("now", type_=label.labelled_at.type)
+    source = select(bindparam("aid", type_=Integer), bindparam("step", type_=Integer),
+                    bindparam("action", type_=String), bindparam("value", type_=SmallInteger),
+                    _SHOWN_TABLE.first_shown_at, stamp, stamp, literal(0, Integer)).where(
+        _SHOWN_TABLE.assignment_id == bindparam("aid", type_=Integer),
+        _SHOWN_TABLE.step == bindparam("step", type_=Integer))
+    statement = insert(Label.__table__).from_select(
+        ["assignment_id", "step", "action", "value", "shown_at", "labelled_at", "updated_at", "changes"], source)
+    changed = label.value != statement.excluded.value
+    return statement.on_conflict_do_update(
+        index_elements=[label.assignment_id, label.step],
+        set_={"value": statement.excluded.value,
+              "updated_at": case((changed, statement.excluded.updated_at), else_=label.updated_at),
+              "changes": label.changes + case((changed, 1), else_=0)},
+    ).returning(label.value)
+
+
+_LABEL = {"sqlite": _label_upsert(sqlite.insert), "postgresql": _label_upsert(postgresql.insert)}
+
+
+def target(session: Session, *, slug: str, token: str, assignment_id: int, now: datetime,
+           idle_minutes: int | None) -> Target | None:
+    """The assignment, if the short path may write to it now; None sends the caller the full way."""
+    rows = session.connection().execute(_TARGET, {"slug": slug, "token": token}).all()
+    mine = next((row for row in rows if row[3] == assignment_id), None)
+    if mine is None or mine[0] != "labelling" or mine[6] != "active":
+        return None
+    rules = AssignmentRules.of(version_facts(session, mine[2]), mine[1], idle_minutes=idle_minutes)
+    lease = timedelta(minutes=rules.lease_minutes)
+    renew_before = now + lease - min(RENEW_SLACK, lease / 2)
+    positions: dict[int, bool] = {}
+    for _, _, _, _, _, position, status, expires, completed, slot in rows:
+        positions[position] = positions.get(position, False) or status != "lapsed"
+        if status == "active" and (slot is None or (completed is None and (expires is None or expires < renew_before))):
+            return None  # a lease to renew (or a slot gone): `refresh_leases` does that
+    if not all(positions.values()):
+        return None  # a lapsed position awaits its replacement
+    return Target(study_slug=slug, assignment_id=assignment_id, plan=plan_facts(session, mine[4]))
+
+
+def _insert_or_retry(session: Session, statement: object, params: dict[str, object]) -> None:
+    """A unique-constraint race lost to a concurrent request reruns the transaction."""
+    try:
+        session.connection().execute(statement, params)  # type: ignore[call-overload]
+    except IntegrityError as error:
+        raise RetryTransaction() from error
+
+
+def record_shown(session: Session, found: Target, *, step: int, now: datetime) -> None:
+    connection = session.connection()
+    _insert_or_retry(session, _SHOWN[connection.dialect.name], {"aid": found.assignment_id, "step": step, "now": now})
+
+
+def record_label(session: Session, found: Target, *, step: int, value: int, now: datetime) -> int:
+    """Store or change the step's label in one statement; the value stored."""
+    connection = session.connection()
+    stored = connection.execute(_LABEL[connection.dialect.name], {
+        "aid": found.assignment_id, "step": step, "action": found.plan.steps[step - 1], "value": value,
+        "now": now}).scalar()
+    if stored is None:  # no "shown" row to take the time from
+        raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
+    return int(stored)
