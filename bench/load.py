@@ -41,7 +41,7 @@ from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import httpx
+import httpx2
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -91,8 +91,8 @@ def percentile(values: list[float], q: float) -> float:
 
 class Participant:
     def __init__(self, base: str, slug: str, pid: str, stats: Stats, think: tuple[float, float]) -> None:
-        self.client = httpx.AsyncClient(base_url=base, timeout=120, follow_redirects=False, verify=TLS,
-                                        limits=httpx.Limits(max_connections=1))
+        self.client = httpx2.AsyncClient(base_url=base, timeout=120, follow_redirects=False, verify=TLS,
+                                        limits=httpx2.Limits(max_connections=1))
         self.slug, self.pid, self.stats, self.think = slug, pid, stats, think
         # The cookies, kept here as a browser keeps them (every request of the flow is under the
         # participant cookie's path /s/<slug>): httpx's own jar (http.cookiejar) matched domain
@@ -104,7 +104,7 @@ class Participant:
         if self.think[1] > 0:
             await asyncio.sleep(random.uniform(*self.think))
 
-    async def send(self, kind: str, method: str, url: str, **kwargs: object) -> httpx.Response:
+    async def send(self, kind: str, method: str, url: str, **kwargs: object) -> httpx2.Response:
         """One request, retried on 503 (after Retry-After) and while the server is down."""
         extra = dict(kwargs.pop("headers", None) or {})  # type: ignore[call-overload]
         for _ in range(600):
@@ -114,7 +114,7 @@ class Participant:
             started = time.perf_counter()
             try:
                 response = await self.client.request(method, url, headers=headers, **kwargs)  # type: ignore[arg-type]
-            except httpx.TransportError as error:
+            except httpx2.TransportError as error:
                 self.stats.note(kind, time.perf_counter() - started, type(error).__name__)
                 await asyncio.sleep(0.5)
                 continue
@@ -126,7 +126,7 @@ class Participant:
             return response
         raise RuntimeError(f"{self.pid}: {kind} never succeeded")
 
-    def keep_cookies(self, response: httpx.Response) -> None:
+    def keep_cookies(self, response: httpx2.Response) -> None:
         """Take the response's Set-Cookie headers into `cookies` (and out of httpx's jar)."""
         set_cookies = response.headers.get_list("set-cookie")
         if not set_cookies:
@@ -140,7 +140,7 @@ class Participant:
                 self.cookies[name] = value.strip('"')
         self.client.cookies.clear()
 
-    async def get_page(self, kind: str, url: str) -> httpx.Response:
+    async def get_page(self, kind: str, url: str) -> httpx2.Response:
         response = await self.send(kind, "GET", url)
         while response.status_code == 303:
             response = await self.send("page", "GET", response.headers["location"])
@@ -148,7 +148,7 @@ class Participant:
             raise RuntimeError(f"{self.pid}: GET {url} -> {response.status_code} {response.text[:200]}")
         return response
 
-    async def post(self, kind: str, url: str, data: dict[str, str], *, json: bool = False) -> httpx.Response:
+    async def post(self, kind: str, url: str, data: dict[str, str], *, json: bool = False) -> httpx2.Response:
         headers = {"Accept": "application/json"} if json else {}
         response = await self.send(kind, "POST", url, data=data, headers=headers)
         if response.status_code not in (200, 303):
@@ -189,7 +189,7 @@ class Participant:
         if "completion code" in page.text:
             self.stats.finished += 1
 
-    async def label_plan(self, page: httpx.Response) -> httpx.Response:
+    async def label_plan(self, page: httpx2.Response) -> httpx2.Response:
         url = page.url.path
         token = CSRF.search(page.text).group(1)  # type: ignore[union-attr]
         key = PLAN_KEY.search(page.text).group(1)  # type: ignore[union-attr]
@@ -254,9 +254,9 @@ class Server:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             try:
-                if httpx.get(f"http://127.0.0.1:{self.port}/healthz", timeout=2).status_code == 200:
+                if httpx2.get(f"http://127.0.0.1:{self.port}/healthz", timeout=2).status_code == 200:
                     return
-            except httpx.HTTPError:
+            except httpx2.HTTPError:
                 pass
             time.sleep(0.2)
         raise SystemExit(f"server did not start: {self.log.read_text()[-2000:]}")
@@ -313,14 +313,14 @@ def cpu_line(what: str, before: dict[str, float], after: dict[str, float], reque
 
 
 async def probe_health(base: str, stop: asyncio.Event, samples: list[float], failures: Counter[str]) -> None:
-    async with httpx.AsyncClient(base_url=base, timeout=30, verify=TLS) as client:
+    async with httpx2.AsyncClient(base_url=base, timeout=30, verify=TLS) as client:
         while not stop.is_set():
             started = time.perf_counter()
             try:
                 r = await client.get("/healthz")
                 if r.status_code != 200:
                     failures[str(r.status_code)] += 1
-            except httpx.HTTPError as error:
+            except httpx2.HTTPError as error:
                 failures[type(error).__name__] += 1
             samples.append(time.perf_counter() - started)
             await asyncio.sleep(0.25)
@@ -362,8 +362,8 @@ async def health_phase(base: str, concurrency: int, per_client: int) -> tuple[fl
     errors: Counter[str] = Counter()
 
     async def hammer() -> None:
-        async with httpx.AsyncClient(base_url=base, timeout=60, verify=TLS,
-                                     limits=httpx.Limits(max_connections=1)) as client:
+        async with httpx2.AsyncClient(base_url=base, timeout=60, verify=TLS,
+                                     limits=httpx2.Limits(max_connections=1)) as client:
             for _ in range(per_client):
                 started = time.perf_counter()
                 r = await client.get("/healthz")
