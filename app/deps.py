@@ -7,13 +7,11 @@ exhaustion). The routes reach the database through `Database.run` once per reque
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.responses import Response
-from sqlalchemy.orm import Session
 
 from app.config import Settings
 from app.db import Database
@@ -48,31 +46,6 @@ class Limits:
         )
 
 
-# `async def` although they await nothing: FastAPI runs a plain `def` dependency in the thread
-# pool, one hop (and a wait for a free thread) per dependency per request.
-async def get_settings(request: Request) -> Settings:
-    return request.app.state.settings
-
-
-async def get_database(request: Request) -> Database:
-    return request.app.state.db
-
-
-async def get_limits(request: Request) -> Limits:
-    return request.app.state.limits
-
-
-def get_session(request: Request) -> Iterator[Session]:
-    """A session for the whole request. Legacy, kept so routes written against it still run:
-    it holds its connection across every thread-pool hop of the request. New routes use
-    `DatabaseDep` (`await db.run(service, ...)`), which the participant routes do."""
-    session: Session = request.app.state.db.sessions()
-    try:
-        yield session
-    finally:
-        session.close()
-
-
 # The participant routes, which take most of a launch's requests, read these directly: each
 # FastAPI dependency is solved per request, and the two they used were a tenth of a label's CPU.
 def settings_of(request: Request) -> Settings:
@@ -87,10 +60,18 @@ def limits_of(request: Request) -> Limits:
     return request.app.state.limits  # type: ignore[no-any-return]
 
 
+# The console's dependencies. `async def` although they await nothing: FastAPI runs a plain
+# `def` dependency in the thread pool, one hop (and a wait for a free thread) per request.
+async def get_settings(request: Request) -> Settings:
+    return settings_of(request)
+
+
+async def get_database(request: Request) -> Database:
+    return database(request)
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
-SessionDep = Annotated[Session, Depends(get_session)]
 DatabaseDep = Annotated[Database, Depends(get_database)]
-LimitsDep = Annotated[Limits, Depends(get_limits)]
 
 
 def session_token(request: Request, slug: str) -> str | None:

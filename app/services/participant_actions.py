@@ -16,12 +16,11 @@ from sqlalchemy.orm import Session
 
 from app.db import run_short_write, run_write
 from app.errors import InvalidInput, StudyUnavailable
-from app.models import Assignment, Participant, Study, StudyVersion
+from app.models import MAX_ID, Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
 from app.services import flow, hot_path
 from app.services.facts import PlanFacts, plan_facts
 from app.services.participant_pages import (
-    MAX_ID,
     current_url,
     find_participant,
     find_plan_target,
