@@ -19,9 +19,9 @@ from urllib.parse import quote, urlencode
 
 import pytest
 from admin_support import car_database, create_account, form_token, logged_in
+from db_state import table_contents
 from fastapi.testclient import TestClient
-from sqlalchemy import Engine, func, select
-from sqlalchemy.orm import Session
+from sqlalchemy import Engine
 from test_admin_roles import admin_routes
 from test_properties import send_attacks
 
@@ -85,21 +85,23 @@ PATHS = {"slug": "car", "number": "1", "job_id": "1", "figure": "test_scores", "
 BAD = ("", "²", "١", "1.0", "-1", " 1", "a\x00b", str(2**63), "9" * 60, "consent", "ABCD-EFGH")
 
 
+# What a console request could change, by the columns compared (login failures and the
+# admin's own session left out, see above).
+CONSOLE_TABLES = (
+    (Participant.id,), (Assignment.id,), (Label.id,), (Plan.id,), (PlanSlot.id,), (StudyVersion.id,),
+    (Study.id, Study.is_open, Study.current_phase),
+    (Job.id, Job.status, Job.kind, Job.parameters),
+    (JobTask.id, JobTask.status),
+    (ModelVersion.id, ModelVersion.approved_at),
+    (HumanModelVersion.id,),
+    (Publication.id,),
+    (User.id, User.role),
+)
+
+
 def console_state(engine: Engine) -> tuple[object, ...]:
     """What a console request could change: the small tables whole, the participants' by count."""
-    with Session(engine) as s:
-        counts = tuple(s.scalar(select(func.count()).select_from(model))
-                       for model in (Participant, Assignment, Label, Plan, PlanSlot, StudyVersion))
-        whole = (
-            tuple(s.execute(select(Study.id, Study.is_open, Study.current_phase).order_by(Study.id)).all()),
-            tuple(s.execute(select(Job.id, Job.status, Job.kind, Job.parameters).order_by(Job.id)).all()),
-            tuple(s.execute(select(JobTask.id, JobTask.status).order_by(JobTask.id)).all()),
-            tuple(s.execute(select(ModelVersion.id, ModelVersion.approved_at).order_by(ModelVersion.id)).all()),
-            tuple(s.execute(select(HumanModelVersion.id).order_by(HumanModelVersion.id)).all()),
-            tuple(s.execute(select(Publication.id).order_by(Publication.id)).all()),
-            tuple(s.execute(select(User.id, User.role).order_by(User.id)).all()),
-        )
-        return counts + whole
+    return table_contents(engine, CONSOLE_TABLES)
 
 
 def attacks(method: str, path: str, token: str) -> Iterator[tuple[str, str, bytes]]:

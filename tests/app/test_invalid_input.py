@@ -6,6 +6,7 @@ import re
 import time
 
 import pytest
+from db_state import table_contents
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
@@ -15,21 +16,20 @@ from app.config import Settings
 from app.models import Assignment, Label, Participant, PlanSlot, QuestionnaireAnswer, StepShown
 from app.security import issue_form_token
 
-TABLES = (Participant, Assignment, Label, StepShown, QuestionnaireAnswer)
+# Everything a participant's request could change, by the columns compared.
+TABLES = (
+    (Participant.id, Participant.stage),
+    (Assignment.id, Assignment.status),
+    (Label.id, Label.step, Label.value, Label.changes),
+    (StepShown.id,),
+    (QuestionnaireAnswer.id,),
+    (PlanSlot.id, PlanSlot.assignment_id, PlanSlot.completed_at),
+)
 
 
 def snapshot(engine: Engine) -> tuple[object, ...]:
     """Everything a participant's request could change."""
-    with Session(engine) as s:
-        rows = []
-        for model in TABLES:
-            rows.append(s.scalar(select(func.count()).select_from(model)))
-        rows.append(tuple(s.execute(select(Label.step, Label.value, Label.changes).order_by(Label.id)).all()))
-        rows.append(tuple(s.execute(select(Assignment.id, Assignment.status).order_by(Assignment.id)).all()))
-        rows.append(tuple(s.execute(select(Participant.id, Participant.stage).order_by(Participant.id)).all()))
-        rows.append(tuple(s.execute(select(PlanSlot.id, PlanSlot.assignment_id, PlanSlot.completed_at)
-                                    .order_by(PlanSlot.id)).all()))
-        return tuple(rows)
+    return table_contents(engine, TABLES)
 
 
 @pytest.fixture
