@@ -43,7 +43,7 @@ def export_of(out: Path) -> dict[str, bytes]:
 def test_a_pilot_of_the_car_study_recovers_the_model_and_its_numbers_come_from_the_export(tmp_path: Path) -> None:
     # One participant at a time: the assignment order, and so the whole pilot, is the same every run.
     report = run_pilot(PilotConfig(study=CAR, participants=20, test_participants=10, noise=0.1, seed=3,
-                                   out=tmp_path, concurrency=1), search_seconds=20)
+                                   out=tmp_path, concurrency=1, dwell=(0.0, 0.0)), search_seconds=20)
     assert (tmp_path / "report.html").stat().st_size > 5_000
     decided = [q for q in report["questions"] if q["true_answer"] is not None]
     assert len(decided) == 7 and all(q["recovered"] for q in decided), report["questions"]

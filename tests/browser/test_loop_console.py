@@ -211,7 +211,7 @@ def test_a_pilot_sweep_runs_as_a_job_from_the_loop_page(car_server: LocalServer,
     log_in(page, car_server)
     page.goto(f"{car_server.url}/admin/studies/car/loop")
     page.get_by_label("Test participants").fill("2")
-    page.get_by_label("Pilot: search seconds per test problem").fill("2")
+    page.get_by_label("Pilot: search seconds per test problem").fill("1")
     page.get_by_label("Sweep: training participant counts").fill("3, 4")
     page.get_by_label("Pilot: retraining algorithm").select_option("decision_tree")
     job = start(page, "Start the pilot")
