@@ -21,6 +21,7 @@ from app.pilot.server import cli, local_server
 from planner.grounding import ground
 from planner.simulated_participants import TrueModel, population
 from planner.study import load_study, reference_human
+from planner.study_check import check_problem
 from planner.validate import validate
 
 STUDIES = Path(__file__).resolve().parents[2] / "studies"
@@ -60,11 +61,15 @@ def test_the_car_study_loop_through_http_and_the_command_line(tmp_path: Path) ->
         generated = _json(env, "study", "generate", "car", "--time-limit", "20")["result"]["problems"]
         tests = {p.name: p for p in study.problems if p.split == "test"}
         assert set(generated) == set(tests)
-        check = {r["problem"]: r for r in json.loads(cli(env, "study", "check", str(STUDIES / "car"), "--json"))}
+        # `study check`'s rows, for the test problems only (the command is tested in tests/cli).
+        mapping = study.mapping.for_human(truth)
+        check = {name: check_problem(study, problem, truth, mapping) for name, problem in tests.items()}
         for name, entry in generated.items():
             assert validate(ground(study.robot, tests[name].problem), entry["pick"]["plan"]).valid, name
             assert entry["pick"]["score"] >= entry["optimal"]["score"], name
-            if check[name]["explicable_cost"] > check[name]["robot_cost"]:  # the optimal plan is not expected
+            explicable, optimal = check[name].explicable_cost, check[name].robot_cost
+            assert explicable is not None and optimal is not None, check[name]
+            if explicable > optimal:  # the optimal plan is not expected
                 assert not entry["pick_is_optimal"], name
 
         published = _json(env, "study", "publish", "car")
