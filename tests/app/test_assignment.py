@@ -141,8 +141,9 @@ def test_concurrent_threads(settings: Settings) -> None:
 
 @pytest.mark.slow
 def test_concurrent_processes(settings: Settings) -> None:
-    import_into(settings, tiny_study(plans=8, k=3, n=4))
-    now, arrivals = utcnow(), 8
+    # Five processes for four places (each spawned process imports the app: about a second of CPU).
+    import_into(settings, tiny_study(plans=6, k=2, n=3))
+    now, arrivals = utcnow(), 5
     ctx = multiprocessing.get_context("spawn")
     barrier = ctx.Barrier(arrivals)
     procs = [ctx.Process(target=_arrive_in_process, args=(settings.database_url, settings.secret_key, f"proc{i}",
@@ -152,7 +153,7 @@ def test_concurrent_processes(settings: Settings) -> None:
     for p in procs:
         p.join(timeout=180)
     assert [p.exitcode for p in procs] == [0] * arrivals
-    check_balanced(state(settings, now), k=3, n=4, arrivals=arrivals, plan_count=8)
+    check_balanced(state(settings, now), k=2, n=3, arrivals=arrivals, plan_count=6)
 
 
 def test_same_participant_starting_twice_at_once_claims_once(settings: Settings) -> None:
