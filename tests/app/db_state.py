@@ -9,8 +9,10 @@ that an added or removed row shows even where the columns are all NULL.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cache
+from typing import Any
 
-from sqlalchemy import Engine, String, cast, func, literal, select
+from sqlalchemy import Engine, Select, String, cast, func, literal, select
 from sqlalchemy.dialects.postgresql import aggregate_order_by
 from sqlalchemy.orm import InstrumentedAttribute
 from sqlalchemy.sql.elements import ColumnElement
@@ -41,9 +43,14 @@ def _table_text(columns: Columns, postgresql: bool) -> ColumnElement[str]:
     return select(cast(sub.c.n, String) + ":" + func.coalesce(sub.c.rows, "")).scalar_subquery()
 
 
+@cache
+def _statement(tables: tuple[tuple[InstrumentedAttribute[object], ...], ...], dialect: str) -> Select[Any]:
+    # Built and compiled once: building this statement costs more than running it.
+    return select(*(_table_text(columns, dialect == "postgresql") for columns in tables))
+
+
 def table_contents(engine: Engine, tables: Sequence[Columns]) -> tuple[str, ...]:
     """One string a table of `tables` (each given as the columns to compare, of one model)."""
-    postgresql = engine.dialect.name == "postgresql"
-    statement = select(*(_table_text(columns, postgresql) for columns in tables))
+    statement = _statement(tuple(tuple(columns) for columns in tables), engine.dialect.name)
     with engine.connect() as connection:
         return tuple(connection.execute(statement).one())
