@@ -60,12 +60,10 @@ def run_sweep(config: PilotConfig, counts: Sequence[int], *, seeds: int = 1, par
 
 def power_curve(rows: Sequence[dict[str, Any]]) -> str:
     """Each measure's mean over seeds (with min-max bars) against the number of participants, as SVG."""
-    from matplotlib.figure import Figure
-
-    from app.services.figures import svg_text
+    from app.services.figures import new_figure, svg_text
 
     counts = sorted({r["participants"] for r in rows})
-    fig = Figure(figsize=(10, 3.2))
+    fig = new_figure(10, 3.2)
     for i, (key, title) in enumerate(MEASURES):
         ax = fig.add_subplot(1, len(MEASURES), i + 1)
         means, low, high = [], [], []

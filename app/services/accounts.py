@@ -10,6 +10,7 @@ the caller's transaction (`run_write` for the writes).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 from dataclasses import dataclass
@@ -33,8 +34,13 @@ _EMAIL = re.compile(r"^[^@\s]{1,64}@[^@\s]{1,189}$")
 # argon2id with argon2-cffi's defaults (RFC 9106's low-memory choice). Tests may swap in a cheaper
 # hasher; hashes record their own parameters, so every stored hash keeps verifying.
 PASSWORD_HASHER = PasswordHasher()
-# Verified against when the account does not exist, so that a refusal takes as long either way.
-_DUMMY_HASH = PASSWORD_HASHER.hash("explicable-no-such-account")
+
+
+@functools.cache
+def _dummy_hash() -> str:
+    """A hash to verify against when no account has the email, so that an unknown email costs
+    what a wrong password does; made at the first login, not at import (~0.4 s of each start)."""
+    return PASSWORD_HASHER.hash("explicable-no-such-account")
 
 
 @dataclass(frozen=True)
@@ -171,7 +177,7 @@ def attempt_login(session: Session, *, email: str, password: str, address: str, 
     if waits:
         return LoginOutcome(None, retry_after=max(waits))
     user = session.scalar(select(User).where(User.email == account))
-    if not _verify(user.password_hash if user is not None else _DUMMY_HASH, password) or user is None \
+    if not _verify(user.password_hash if user is not None else _dummy_hash(), password) or user is None \
             or not user.is_active:
         session.add(LoginFailure(email=account, address=address, at=now))
         session.flush()

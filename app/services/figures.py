@@ -11,18 +11,25 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-from matplotlib.figure import Figure  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 EXPLICABLE, OPTIMAL = "#1b6ca8", "#d1495b"
 
 
+def new_figure(width: float, height: float) -> Figure:
+    # matplotlib is imported when the first figure is drawn, not with the web app: it is about
+    # a second of every server's, worker's and command's start otherwise.
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height))
+
+
 def svg_text(fig: Figure) -> str:
+    import matplotlib
+
     buffer = io.StringIO()
     with matplotlib.rc_context({"svg.hashsalt": "explicable", "svg.fonttype": "none"}):
         fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
@@ -31,7 +38,7 @@ def svg_text(fig: Figure) -> str:
 
 def scores_figure(problems: Sequence[Mapping[str, Any]]) -> str:
     """Mean test-phase score of the explicable and the optimal plan per problem, 95% CI bars."""
-    fig = Figure(figsize=(max(6.0, 0.7 * len(problems) + 2), 4.0))
+    fig = new_figure(max(6.0, 0.7 * len(problems) + 2), 4.0)
     ax = fig.subplots()
     names = [p["problem"] for p in problems]
     xs = range(len(names))
@@ -51,7 +58,7 @@ def scores_figure(problems: Sequence[Mapping[str, Any]]) -> str:
 
 def costs_figure(problems: Sequence[Mapping[str, Any]]) -> str:
     """Cost of the explicable and the optimal plan per problem (the price of explicability)."""
-    fig = Figure(figsize=(max(6.0, 0.7 * len(problems) + 2), 3.5))
+    fig = new_figure(max(6.0, 0.7 * len(problems) + 2), 3.5)
     ax = fig.subplots()
     names = [p["problem"] for p in problems]
     xs = range(len(names))
@@ -67,7 +74,7 @@ def costs_figure(problems: Sequence[Mapping[str, Any]]) -> str:
 
 def curve_figure(curves: Mapping[str, Sequence[Sequence[float]]]) -> str:
     """Best score so far against solution number, one line per problem (the paper's Figure 5)."""
-    fig = Figure(figsize=(6.5, 4.0))
+    fig = new_figure(6.5, 4.0)
     ax = fig.subplots()
     for name, points in sorted(curves.items()):
         if points:
@@ -83,7 +90,7 @@ def curve_figure(curves: Mapping[str, Sequence[Sequence[float]]]) -> str:
 
 def predicted_observed_figure(points: Sequence[Mapping[str, Any]]) -> str:
     """The retrained model's predicted score against the observed one, per (plan, participant)."""
-    fig = Figure(figsize=(4.5, 4.5))
+    fig = new_figure(4.5, 4.5)
     ax = fig.subplots()
     ax.scatter([p["observed"] for p in points], [p["predicted"] for p in points], s=12, alpha=0.6,
                color=EXPLICABLE)

@@ -7,12 +7,14 @@ The fixtures built on these live in conftest.py.
 
 from __future__ import annotations
 
+import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from app.pilot.server import LocalServer, local_server
+from app.pilot.server import LocalServer, cli, local_server
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "tests" / "artifacts"
@@ -24,12 +26,32 @@ AXE_JS = REPO / ".venv" / "npm" / "node_modules" / "axe-core" / "axe.min.js"
 AXE_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa"]
 
 
+SECRET = "browser-tests-" + "s" * 40
+# An imported database per set of studies, made once a session and copied for each server:
+# importing the two shipped studies is a command of about two seconds.
+_IMPORTED: dict[tuple[Path, ...], Path] = {}
+
+
+def _imported(studies: tuple[Path, ...]) -> Path:
+    if studies not in _IMPORTED:
+        folder = Path(tempfile.mkdtemp(prefix="imported-"))
+        env = {**os.environ, "DATABASE_URL": f"sqlite:///{folder / 'explicable.db'}", "ENVIRONMENT": "test",
+               "SECRET_KEY": SECRET}
+        cli(env, "db", "upgrade", cwd=REPO)
+        if studies:
+            cli(env, "study", "import", *(str(s) for s in studies), cwd=REPO)
+        _IMPORTED[studies] = folder / "explicable.db"
+    return _IMPORTED[studies]
+
+
 @contextmanager
 def live_server(folder: Path, studies: tuple[str, ...] = ("studies/car", "studies/delivery")) -> Iterator[LocalServer]:
     """A real server on a fresh SQLite file holding `studies` (those present), until the block ends."""
-    present = [REPO / s for s in studies if (REPO / s / "study.toml").is_file()]
-    with local_server(folder, studies=present, cwd=REPO,
-                      env={"SECRET_KEY": "browser-tests-" + "s" * 40}) as live:
+    present = tuple(Path(s) if Path(s).is_absolute() else REPO / s for s in studies)
+    present = tuple(s for s in present if (s / "study.toml").is_file())
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(_imported(present), folder / "explicable.db")
+    with local_server(folder, cwd=REPO, env={"SECRET_KEY": SECRET}) as live:
         yield live
 
 
