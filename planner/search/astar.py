@@ -13,10 +13,13 @@ Choices, each for a reason:
 - Zero-cost actions are fine: they can only re-open states, never loop (g must strictly drop).
 - The budget is checked on every pop, evaluations included, and the compiled heuristics check
   the deadline inside one evaluation too, so a time limit holds whatever one evaluation costs.
-- With the blind heuristic (h = 0 everywhere) A* is uniform-cost search, and `_uniform_cost`
-  runs it with a bucket per g value instead of a heap of (f, h, order, ...) tuples: the same
-  order of expansions (FIFO among equal g, which is A*'s tie-breaking when h is 0), the same
-  plan and expansion count, without the heap's tuple comparisons and heuristic look-ups.
+- With the blind heuristic (h = 0 everywhere) A* is uniform-cost search, and
+  `uniform_cost_reference` runs it with a bucket per g value instead of a heap of
+  (f, h, order, ...) tuples: the same order of expansions (FIFO among equal g, which is A*'s
+  tie-breaking when h is 0), the same plan and expansion count, without the heap's tuple
+  comparisons and heuristic look-ups. `astar` runs its compiled translation
+  (`planner.search.blind_kernel`, over states as rows of 64-bit words), which returns the same
+  result about ten times faster; this one is the readable definition the tests compare it with.
 """
 
 from __future__ import annotations
@@ -42,7 +45,11 @@ def astar(task: Task, heuristic: Heuristic, budget: SearchBudget,
     except OutOfTime:
         return _stopped("time_limit", budget, 0)
     if getattr(heuristic, "constant_zero", False):
-        return _uniform_cost(task, budget, gen)
+        # Imported here, not at the top: planner.compiled_states, which the kernel uses, imports
+        # planner.search itself.
+        from planner.search.blind_kernel import uniform_cost
+
+        return uniform_cost(task, budget, gen)
     return _astar(task, heuristic, budget, gen)
 
 
@@ -110,8 +117,8 @@ def _astar(task: Task, heuristic: Heuristic, budget: SearchBudget, gen: Successo
     return SearchResult("unsolvable", None, None, expanded, budget.elapsed())
 
 
-def _uniform_cost(task: Task, budget: SearchBudget, gen: SuccessorGenerator) -> SearchResult:
-    """A* with h = 0, by buckets of equal g (see the module docstring)."""
+def uniform_cost_reference(task: Task, budget: SearchBudget, gen: SuccessorGenerator) -> SearchResult:
+    """A* with h = 0, by buckets of equal g, in plain Python (see the module docstring)."""
     goal_pos, goal_neg = task.goal_pos, task.goal_neg
     init = task.init
     successors = gen.successors

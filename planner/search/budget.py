@@ -7,6 +7,7 @@ themselves and raise `OutOfTime`), so a time limit bounds the whole call.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -89,6 +90,23 @@ class SearchBudget:
 
     def out_of_expansions(self, expanded: int) -> bool:
         return self.max_expansions is not None and expanded >= self.max_expansions
+
+    def kernel_limits(self) -> tuple[float, int, int, int, float, float, int, int]:
+        """This budget as plain numbers, for a compiled search that counts its nodes itself as
+        `count_node` does (`planner.search.blind_kernel`): the deadline (inf: none),
+        max_expansions and max_nodes (-1: none), the nodes counted so far, the memory budget in
+        MiB (-1: none or unreadable), the baseline, the node count of the next memory reading,
+        and `MEMORY_EVERY`."""
+        memory = -1.0 if self.max_memory_mb is None or self._baseline_mb is None else float(self.max_memory_mb)
+        return (math.inf if self.deadline is None else self.deadline,
+                -1 if self.max_expansions is None else self.max_expansions,
+                -1 if self.max_nodes is None else self.max_nodes, self.nodes, memory,
+                self._baseline_mb or 0.0, self._next_memory_check, self.MEMORY_EVERY)
+
+    def counted(self, nodes: int, next_memory_check: int) -> None:
+        """Take back what a compiled search counted (see `kernel_limits`)."""
+        self.nodes = int(nodes)
+        self._next_memory_check = int(next_memory_check)
 
     def count_node(self) -> StoppedBy | None:
         """Count one search node; the node or memory budget it exhausts, if any (time is

@@ -89,6 +89,12 @@ class SuccessorGenerator:
         check_deadline(deadline)
         self._root = _node(filed, 0)  # the root always splits: its level is the old design's
 
+    @property
+    def tree(self) -> _Node:
+        """The root of the tree: (the moves filed there, its children's atom mask, atom -> child),
+        each move (pre, neg, action index, ~delete, add, cost); `planner.search.packed` flattens it."""
+        return self._root
+
     def successors(self, state: int) -> list[tuple[int, int, int]]:
         # Flat loops, a node's children tested where they are met and only inner nodes stacked
         # (a function call per node, or a stack entry per leaf, cost more on small tasks).
