@@ -219,7 +219,7 @@ CLIQUE_DOMAIN = """(define (domain clique) (:requirements :strips :typing :actio
     :effect (and (done) (increase (total-cost) 1))))
 """
 # Free moves between 8 places: loopless plans wander, and most branches are dead (see
-# tests/planner/test_search_budgets.py `clique`).
+# tests/planner/search_tasks.py `clique`).
 CLIQUE_PROBLEM = """(define (problem eight) (:domain clique) (:objects p0 p1 p2 p3 p4 p5 p6 p7 - place)
   (:init (at p1) (home p0)) (:goal (done)) (:metric minimize (total-cost)))
 """

@@ -1,5 +1,6 @@
 """Tiny hand-built planning tasks for the search tests, chosen for what they exercise:
-many optimal plans, zero-cost actions and zero-cost cycles, dead ends, unsolvability."""
+many optimal plans, zero-cost actions and zero-cost cycles, dead ends, unsolvability; and tasks
+built without PDDL whose size is a parameter (`chains`, `clique`, `toggles`), for the budgets."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from pathlib import Path
 
 from planner.grounding import ground
 from planner.pddl import parse_domain, parse_problem
-from planner.task import Task
+from planner.pddl.model import Domain, Problem
+from planner.task import GroundAction, Task
 
 # n switches, each turned on by `press` or `push` (cost 1 each): n! * 2^n optimal plans.
 SWITCHES_DOMAIN = """(define (domain switches) (:requirements :strips :typing)
@@ -139,3 +141,54 @@ def loopless_plans(task: Task, bound: int) -> Iterator[tuple[str, ...]]:
                     seen.remove(t)
 
     yield from dfs(task.init, 0, [], {task.init})
+
+
+def _task(name: str, atoms: list[str], init: set[str], goal: set[str],
+          actions: list[tuple[str, set[str], set[str], set[str], int]]) -> Task:
+    """A task from (name, pre, add, delete, cost) actions over named atoms (no PDDL)."""
+    index = {a: i for i, a in enumerate(atoms)}
+
+    def bits(names: set[str]) -> int:
+        return sum(1 << index[a] for a in names)
+
+    ground = [GroundAction(n, n.split()[0], tuple(n.split()[1:]), bits(pre), 0, bits(add), bits(dele), cost)
+              for n, pre, add, dele, cost in sorted(actions)]
+    fluent = 0
+    for a in ground:
+        fluent |= a.add | a.delete
+    return Task(tuple(atoms), bits(init), bits(goal), 0, tuple(ground), fluent, Domain(name), Problem(name, name))
+
+
+def chains(n_chains: int, length: int) -> Task:
+    """`n_chains` independent chains of `length` unit steps, every chain to be walked to its end:
+    LM-cut finds n_chains * length landmarks one by one, each cut rescanning the whole relaxed
+    task, so one evaluation of the initial state costs about (n_chains * length)^2."""
+    atoms, actions = [], []
+    for c in range(n_chains):
+        atoms += [f"(at c{c} {i})" for i in range(length + 1)]
+        actions += [(f"step c{c} {i}", {f"(at c{c} {i})"}, {f"(at c{c} {i + 1})"}, {f"(at c{c} {i})"}, 1)
+                    for i in range(length)]
+    return _task("chains", atoms, {f"(at c{c} 0)" for c in range(n_chains)},
+                 {f"(at c{c} {length})" for c in range(n_chains)}, actions)
+
+
+def clique(k: int) -> Task:
+    """A token moving for free between any two of k places; `finish` (cost 1) at place 0 ends it.
+    Loopless plans may wander before and after finishing, and every path that leaves place 0
+    without finishing is a dead branch: it can never come back to finish, yet every state on it
+    can reach a goal at cost C* = 1 (through states already on the path). (k-2)! dead paths."""
+    atoms = [f"(at p{i})" for i in range(k)] + ["(done)"]
+    actions = [(f"move p{i} p{j}", {f"(at p{i})"}, {f"(at p{j})"}, {f"(at p{i})"}, 0)
+               for i in range(k) for j in range(k) if i != j]
+    actions.append(("finish", {"(at p0)"}, {"(done)"}, set(), 1))
+    return _task("clique", atoms, {"(at p1)"}, {"(done)"}, actions)
+
+
+def toggles(n: int) -> Task:
+    """n switches toggled for free, `finish` (cost 1) once all are on: 2^n states at g = 0, every
+    one in the optimal region, so the region (states, edges) needs memory that grows with 2^n."""
+    atoms = [f"(on s{i})" for i in range(n)] + ["(done)"]
+    actions = [(f"on s{i}", set(), {f"(on s{i})"}, set(), 0) for i in range(n)]
+    actions += [(f"off s{i}", {f"(on s{i})"}, set(), {f"(on s{i})"}, 0) for i in range(n)]
+    actions.append(("finish", set(atoms[:-1]), {"(done)"}, set(), 1))
+    return _task("toggles", atoms, set(), {"(done)"}, actions)

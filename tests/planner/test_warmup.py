@@ -25,10 +25,11 @@ sys.path.insert(0, sys.argv[1])
 import numpy as np
 from numba.core.registry import CPUDispatcher
 from planner import compiled_model, compiled_search, incremental, warmup
-from planner.search import kernels
+from planner.search import blind_kernel, kernels, packed
 
 def compiled():
-    return {(m.__name__, name, str(sig)) for m in (kernels, compiled_search, compiled_model, incremental)
+    return {(m.__name__, name, str(sig)) for m in (kernels, blind_kernel, packed, compiled_search, compiled_model,
+                                                    incremental)
             for name, d in vars(m).items() if isinstance(d, CPUDispatcher) for sig in d.signatures}
 
 warmup.run()
