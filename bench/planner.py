@@ -99,11 +99,12 @@ def instances(include_all: bool) -> list[tuple[str, Path, Path]]:
 
 
 def warm_up() -> None:
-    """Load the compiled heuristic kernels once (numba's cache), outside every timed run: Fast
-    Downward's figures exclude its start-up too."""
+    """Load the compiled kernels once (numba's cache), outside every timed run: Fast Downward's
+    figures exclude its start-up too. With a time limit: a process's first clock reading from
+    a kernel costs tens of milliseconds."""
     task = _ground(IPC / "gripper" / "domain.pddl", IPC / "gripper" / "prob01.pddl")
     for h in FD_SEARCH:
-        optimal_plan(task, heuristic=h, max_expansions=2)
+        optimal_plan(task, heuristic=h, max_expansions=2, time_limit=60.0)
 
 
 def timed_search(task, heuristic: str, time_limit: float) -> tuple[SearchResult, float]:

@@ -79,6 +79,7 @@ from planner.compiled_states import (
     _short,
     expand_robot,
     link_id,
+    popcount,
     seed,
 )
 from planner.distances import COMPOSITE_TIE_TOLERANCE, GOAL, INIT, LINK_ATOM_SHIFT, LINK_PRODUCER_SHIFT
@@ -442,21 +443,13 @@ def _distinct(values):  # type: ignore[no-untyped-def]
 # ------------------------------------------------------------------------------------- kernel
 
 @njit(cache=True, inline="always")
-def _popcount(x):  # pragma: no cover - compiled
-    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
-    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
-    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-    return int((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
-
-
-@njit(cache=True, inline="always")
 def _pair(words, a, b):  # pragma: no cover - compiled
     """`FeatureSpace.pair_distance`: 1 - |a & b| / |a | b| of two masked states, 0 if both empty."""
     inter = 0
     union = 0
     for w in range(words.shape[1]):
-        inter += _popcount(words[a, w] & words[b, w])
-        union += _popcount(words[a, w] | words[b, w])
+        inter += popcount(words[a, w] & words[b, w])
+        union += popcount(words[a, w] | words[b, w])
     if union == 0:
         return 0.0
     return 1.0 - inter / union
@@ -735,8 +728,8 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                     inter = 0
                     union = 0
                     for w in range(words.shape[1]):
-                        inter += _popcount(words[a_s, w] & words[b_s, w])
-                        union += _popcount(words[a_s, w] | words[b_s, w])
+                        inter += popcount(words[a_s, w] & words[b_s, w])
+                        union += popcount(words[a_s, w] | words[b_s, w])
                     if union != 0:
                         total += 1.0 - inter / union
                 ds = 0.0 if longest == 0 else total / longest

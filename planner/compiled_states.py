@@ -66,6 +66,15 @@ def _short(need, resource, required, capacity):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
+def popcount(x):  # pragma: no cover - compiled
+    """The set bits of a uint64 (numba has no intrinsic for it)."""
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return int((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
+
+
+@njit(cache=True, inline="always")
 def _slot_of(row, st_words, st_table):  # pragma: no cover - compiled
     """The table slot holding the id of masked state `row`, or the empty slot where it belongs."""
     h = np.uint64(0x9E3779B97F4A7C15)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, objmode
 
-from planner.compiled_states import C_STATES, EMPTY, intern, seed
+from planner.compiled_states import C_STATES, EMPTY, intern, popcount, seed
 from planner.search.budget import OutOfTime, SearchBudget, StoppedBy, resident_mb
 from planner.search.kernels import _now
 from planner.search.packed import packed_task
@@ -73,14 +73,6 @@ def _resident() -> float:
     return mb
 
 
-@njit(cache=True, inline="always")
-def _popcount(x):  # pragma: no cover - compiled
-    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
-    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
-    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-    return np.int64((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
-
-
 @njit(cache=True)
 def _applicable(row, found, stack, care_start, care_word, care, want, move_start, moves, key_start, key_word,
                 key_mask, key_child):  # pragma: no cover - compiled
@@ -107,7 +99,7 @@ def _applicable(row, found, stack, care_start, care_word, care, want, move_start
             bits = row[key_word[k]] & mask
             while bits:
                 low = bits & (~bits + one)
-                stack[top] = key_child[k] + _popcount(mask & (low - one)) + 1
+                stack[top] = key_child[k] + popcount(mask & (low - one)) + 1
                 top += 1
                 bits ^= low
     for i in range(1, n):  # insertion sort: a few to a few hundred actions, mostly in order
