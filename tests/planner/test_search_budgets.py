@@ -15,6 +15,7 @@ from planner.search import all_optimal_plans, optimal_plan
 from planner.search import relaxed
 from planner.search.budget import OutOfTime, SearchBudget, resident_mb
 from planner.search.heuristics import hmax, lmcut
+from planner.search.packed import packed_task
 from planner.search.successors import SuccessorGenerator
 from planner.validate import validate
 
@@ -39,13 +40,16 @@ def test_one_lmcut_evaluation_stops_at_the_deadline(monkeypatch: pytest.MonkeyPa
 
 
 def test_the_heuristic_and_successor_set_ups_stop_at_the_deadline() -> None:
-    """On tasks with tens of thousands of actions the relaxed task and the successor buckets take
-    about a second to build (openstacks-sat14 in the corpus test): both read the clock."""
+    """On tasks with tens of thousands of actions the relaxed task, the successor buckets and the
+    blind search's packed arrays take about a second to build (openstacks-sat14 in the corpus
+    test): each reads the clock."""
     task = chains(100, 100)
     with pytest.raises(OutOfTime):
         lmcut(task, deadline=time.perf_counter())
     with pytest.raises(OutOfTime):
         SuccessorGenerator(task, time.perf_counter())
+    with pytest.raises(OutOfTime):  # the compiled blind search's arrays
+        packed_task(task, SuccessorGenerator(task), time.perf_counter())
 
 
 def test_a_time_limit_holds_inside_an_expensive_first_evaluation() -> None:
