@@ -19,7 +19,8 @@ Choices, each for a reason:
   tie-breaking when h is 0), the same plan and expansion count, without the heap's tuple
   comparisons and heuristic look-ups. `astar` runs its compiled translation
   (`planner.search.blind_kernel`, over states as rows of 64-bit words), which returns the same
-  result about ten times faster; this one is the readable definition the tests compare it with.
+  result five to ten times faster (bench/planner.py); this one is the readable definition the
+  tests compare it with.
 """
 
 from __future__ import annotations
