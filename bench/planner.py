@@ -47,6 +47,7 @@ from planner.pddl import load_domain, load_problem
 from planner.search import SearchBudget, SearchResult, optimal_plan
 from planner.search.astar import astar
 from planner.search.heuristics import HEURISTICS
+from planner.search.packed import packed_task
 from planner.search.successors import SuccessorGenerator
 
 IPC = (ROOT / ".." / "shared" / "ipc").resolve()
@@ -98,19 +99,21 @@ def instances(include_all: bool) -> list[tuple[str, Path, Path]]:
 
 
 def warm_up() -> None:
-    """Load the compiled heuristic kernels once (numba's cache), outside every timed run: Fast
-    Downward's figures exclude its start-up too."""
+    """Load the compiled kernels once (numba's cache), outside every timed run: Fast Downward's
+    figures exclude its start-up too. With a time limit: a process's first clock reading from
+    a kernel costs tens of milliseconds."""
     task = _ground(IPC / "gripper" / "domain.pddl", IPC / "gripper" / "prob01.pddl")
     for h in FD_SEARCH:
-        optimal_plan(task, heuristic=h, max_expansions=2)
+        optimal_plan(task, heuristic=h, max_expansions=2, time_limit=60.0)
 
 
 def timed_search(task, heuristic: str, time_limit: float) -> tuple[SearchResult, float]:
-    """A* and its CPU seconds, the heuristic's and successor generator's set-up excluded (as
+    """A* and its CPU seconds, the heuristic's and successor generator's set-ups excluded (as
     Fast Downward's "Search time" excludes its own): on tasks with tens of thousands of
     actions, building them takes a good part of a second, which is not search speed."""
     h = HEURISTICS[heuristic](task)
     gen = SuccessorGenerator(task)
+    packed_task(task, gen)  # the compiled blind search's arrays, kept beside the generator
     started = time.process_time()
     result = astar(task, h, SearchBudget(time_limit=time_limit), gen)
     return result, time.process_time() - started
