@@ -168,3 +168,110 @@ def test_pool_is_sized_to_the_database_threads(settings: Settings, threads: int)
     app = create_app(settings.model_copy(update={"db_threads": threads}))
     pool = app.state.engine.pool
     assert pool.size() == threads and pool._max_overflow == 0  # noqa: SLF001 - what we configured
+
+
+# --- admission: at most N requests in the app, the rest queued, /healthz past the queue ----------
+
+
+class HeldLanding:
+    """The landing page's database work waits until released; the study link notes its slug: so
+    a test sees which requests got into the application, and in which order."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        from app.services import participant_pages as pages
+
+        self.entered: list[str] = []
+        self.release = threading.Semaphore(0)
+        original = pages.study_link
+
+        def held(_session: object, **_: object) -> list[object]:
+            self.entered.append("held")
+            assert self.release.acquire(timeout=30)
+            return []
+
+        def noted(session: object, *, slug: str, **kwargs: object) -> object:
+            self.entered.append(slug)
+            return original(session, slug=slug, **kwargs)  # type: ignore[arg-type]
+
+        monkeypatch.setattr(pages, "landing", held)
+        monkeypatch.setattr(pages, "study_link", noted)
+
+    @contextmanager
+    def freed(self) -> Iterator[None]:
+        """Whatever the test asserted, no held request outlives it."""
+        try:
+            yield
+        finally:
+            self.release.release(10)
+
+    async def until(self, count: int) -> None:
+        for _ in range(1000):
+            if len(self.entered) >= count:
+                return
+            await asyncio.sleep(0.01)
+        raise AssertionError(f"only {self.entered} got in")
+
+
+@pytest.fixture
+def sqlite_only(tmp_path) -> Settings:  # type: ignore[no-untyped-def]
+    """Admission is the same on either database: one is enough."""
+    from webtest_support import sqlite_settings
+
+    from app.migrate import upgrade
+
+    settings = sqlite_settings(tmp_path)
+    upgrade(settings)
+    return settings
+
+
+def test_requests_beyond_the_limit_wait_their_turn_in_arrival_order_while_healthz_goes_past(
+        sqlite_only: Settings, monkeypatch: pytest.MonkeyPatch) -> None:
+    app = create_app(sqlite_only.model_copy(update={"requests_in_progress": 2}))
+    gate = HeldLanding(monkeypatch)
+
+    async def scenario() -> tuple[list[int], list[int], int]:
+        async with httpx2.AsyncClient(transport=httpx2.ASGITransport(app=app), base_url="http://test") as c, \
+                gate.freed():
+            held = [asyncio.create_task(c.get("/")) for _ in range(2)]
+            await gate.until(2)
+            queued = []
+            for slug in ("first", "second", "third"):
+                queued.append(asyncio.create_task(c.get(f"/s/{slug}")))
+                await asyncio.sleep(0.05)  # they arrive in this order
+            assert gate.entered == ["held", "held"], "a request got past two in progress"
+            health = await c.get("/healthz")
+            head = await c.head("/healthz")
+            assert gate.entered == ["held", "held"]
+            gate.release.release()  # one place frees: the queue goes through it in order
+            await gate.until(5)
+            gate.release.release()
+            return ([r.status_code for r in await asyncio.gather(*held)],
+                    [r.status_code for r in await asyncio.gather(*queued)], health.status_code + head.status_code)
+
+    held, queued, health = asyncio.run(scenario())
+    assert health == 400  # both /healthz answers 200 while the queue was full
+    assert gate.entered == ["held", "held", "first", "second", "third"]
+    assert held == [200, 200] and queued == [404, 404, 404]
+
+
+def test_a_request_not_admitted_in_time_gets_a_503_with_retry_after(sqlite_only: Settings,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    app = create_app(sqlite_only.model_copy(update={"requests_in_progress": 1, "db_queue_timeout_seconds": 0.3}))
+    gate = HeldLanding(monkeypatch)
+
+    async def scenario() -> tuple[httpx2.Response, httpx2.Response, httpx2.Response]:
+        async with httpx2.AsyncClient(transport=httpx2.ASGITransport(app=app), base_url="http://test") as c, \
+                gate.freed():
+            held = asyncio.create_task(c.get("/"))
+            await gate.until(1)
+            refused = await c.get("/s/waiting", headers={"Accept": "application/json"})
+            gate.release.release()
+            after = await c.get("/s/after")
+            return await held, refused, after
+
+    held, refused, after = asyncio.run(scenario())
+    assert refused.status_code == 503 and int(refused.headers["retry-after"]) >= 1
+    assert "try again" in refused.json()["detail"]
+    assert refused.headers["x-content-type-options"] == "nosniff"
+    assert gate.entered == ["held", "after"], "the refused request never reached the application"
+    assert (held.status_code, after.status_code) == (200, 404)
