@@ -230,8 +230,11 @@ def test_requests_beyond_the_limit_wait_their_turn_in_arrival_order_while_health
     gate = HeldLanding(monkeypatch)
 
     async def scenario() -> tuple[list[int], list[int], int]:
-        async with httpx2.AsyncClient(transport=httpx2.ASGITransport(app=app), base_url="http://test") as c, \
-                gate.freed():
+        with gate.freed():
+            return await steps()
+
+    async def steps() -> tuple[list[int], list[int], int]:
+        async with httpx2.AsyncClient(transport=httpx2.ASGITransport(app=app), base_url="http://test") as c:
             held = [asyncio.create_task(c.get("/")) for _ in range(2)]
             await gate.until(2)
             queued = []
@@ -260,8 +263,11 @@ def test_a_request_not_admitted_in_time_gets_a_503_with_retry_after(sqlite_only:
     gate = HeldLanding(monkeypatch)
 
     async def scenario() -> tuple[httpx2.Response, httpx2.Response, httpx2.Response]:
-        async with httpx2.AsyncClient(transport=httpx2.ASGITransport(app=app), base_url="http://test") as c, \
-                gate.freed():
+        with gate.freed():
+            return await steps()
+
+    async def steps() -> tuple[httpx2.Response, httpx2.Response, httpx2.Response]:
+        async with httpx2.AsyncClient(transport=httpx2.ASGITransport(app=app), base_url="http://test") as c:
             held = asyncio.create_task(c.get("/"))
             await gate.until(1)
             refused = await c.get("/s/waiting", headers={"Accept": "application/json"})
