@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import multiprocessing
+import multiprocessing.synchronize
 import os
 import random
 import re
@@ -326,8 +328,28 @@ async def probe_health(base: str, stop: asyncio.Event, samples: list[float], fai
             await asyncio.sleep(0.25)
 
 
+def probe_in_own_process(base: str, stop: multiprocessing.synchronize.Event, results: multiprocessing.Queue) -> None:
+    """/healthz every 0.25 s from a process of its own, as a load balancer's probe would: the
+    in-client probe's figures also hold its wait for the client's own busy event loop."""
+    samples: list[float] = []
+    failures: Counter[str] = Counter()
+    with httpx2.Client(base_url=base, timeout=30, verify=TLS) as client:
+        while not stop.is_set():
+            started = time.perf_counter()
+            try:
+                r = client.get("/healthz")
+                if r.status_code != 200:
+                    failures[str(r.status_code)] += 1
+            except httpx2.HTTPError as error:
+                failures[type(error).__name__] += 1
+            samples.append(time.perf_counter() - started)
+            stop.wait(0.25)
+    results.put((samples, failures))
+
+
 async def flow_phase(base: str, slug: str, participants: int, spread: float, think: tuple[float, float],
-                     stats: Stats, server: Server, kill_at: float | None) -> tuple[float, list[float], Counter[str]]:
+                     stats: Stats, server: Server,
+                     kill_at: float | None) -> tuple[float, list[float], Counter[str], list[float]]:
     stop, probe, probe_failures = asyncio.Event(), [], Counter()  # type: ignore[var-annotated]
     prober = asyncio.create_task(probe_health(base, stop, probe, probe_failures))
     run = uuid.uuid4().hex[:6]
@@ -343,6 +365,10 @@ async def flow_phase(base: str, slug: str, participants: int, spread: float, thi
         await asyncio.to_thread(server.kill)
         await asyncio.to_thread(server.start)
 
+    spawn = multiprocessing.get_context("spawn")
+    outside_stop, outside_results = spawn.Event(), spawn.Queue()
+    outside = spawn.Process(target=probe_in_own_process, args=(base, outside_stop, outside_results), daemon=True)
+    outside.start()
     started = time.perf_counter()
     tasks = [asyncio.create_task(arrive(i)) for i in range(participants)]
     extra = [asyncio.create_task(killer())] if kill_at is not None else []
@@ -351,10 +377,13 @@ async def flow_phase(base: str, slug: str, participants: int, spread: float, thi
     await asyncio.gather(*extra)
     stop.set()
     await prober
+    outside_stop.set()
+    outside_probe, outside_failures = await asyncio.to_thread(outside_results.get, timeout=60)
+    outside.join(10)
     for result in results:
         if isinstance(result, BaseException):
             stats.statuses[f"participant failed: {str(result)[:120]}"] += 1
-    return elapsed, probe, probe_failures
+    return elapsed, probe, probe_failures + outside_failures, outside_probe
 
 
 async def health_phase(base: str, concurrency: int, per_client: int) -> tuple[float, list[float], Counter[str]]:
@@ -489,7 +518,7 @@ def main() -> int:
         try:
             stats = Stats()
             cpu_start = cpu_seconds()
-            elapsed, probe, probe_failures = asyncio.run(flow_phase(
+            elapsed, probe, probe_failures, outside_probe = asyncio.run(flow_phase(
                 base, "car", args.participants, args.spread, args.think, stats, server, args.kill_at))
             cpu_flow = cpu_seconds()
             health_elapsed, health, health_errors = asyncio.run(
@@ -511,7 +540,10 @@ def main() -> int:
         print(summary_line("submit", stats.latencies["submit"]))
         print(summary_line("shown POST", stats.latencies["shown"]))
         print(summary_line("/healthz", health))
-        print(summary_line("healthz probe", probe) + f"  max {max(probe, default=0) * 1000:.0f} ms during the flow")
+        print(summary_line("healthz probe", probe) + f"  max {max(probe, default=0) * 1000:.0f} ms during the flow"
+              " (from the client's event loop)")
+        print(summary_line("healthz probe", outside_probe) + f"  max {max(outside_probe, default=0) * 1000:.0f} ms "
+              "during the flow (from a process of its own)")
         errors = stats.statuses + Counter({f"healthz {k}": v for k, v in (health_errors + probe_failures).items()})
         five = sum(v for key, v in errors.items() if key.split()[-1].startswith("5"))
         print(f"  errors by status: {dict(errors) or 'none'} ({five} 5xx)")
