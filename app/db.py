@@ -196,31 +196,6 @@ def run_write(session: Session, work: Callable[[Session], T], *, attempts: int =
     raise AssertionError("unreachable")  # pragma: no cover
 
 
-def run_short_write(session: Session, work: Callable[[Session], T | None]) -> T | None:
-    """`work(session)` whose reads cannot go stale before its one writing statement (see
-    `app.services.hot_path`): on PostgreSQL outside a transaction, each statement committing
-    itself (two round trips fewer than BEGIN ... COMMIT, and as durable: the write has committed
-    when it returns); on SQLite in a write transaction (BEGIN and COMMIT are calls there, and its
-    lock orders the writers). None, from `work` or from a lost race, sends the caller the full way.
-    """
-    if session.get_bind().dialect.name != "postgresql":
-        try:
-            return run_write(session, work, attempts=1)
-        except RetryTransaction:
-            return None
-    session.connection(execution_options={"isolation_level": "AUTOCOMMIT"})
-    try:
-        result = work(session)
-    except RetryTransaction:
-        session.rollback()
-        return None
-    except BaseException:
-        session.rollback()
-        raise
-    session.commit()  # ends the session's transaction: the connection goes back, out of autocommit
-    return result
-
-
 def is_unavailable(error: BaseException) -> bool:
     """Whether an error means "the database cannot serve us now" (locked too long, gone, pool
     exhausted) rather than a bug: such requests are answered 503 + Retry-After."""

@@ -42,6 +42,13 @@ def cached(session: Session, key: Hashable, compute: Callable[[], T]) -> T:
         return cache.setdefault(key, value)  # type: ignore[no-any-return]
 
 
+def known(engine: Engine, key: Hashable) -> Any | None:
+    """What `cached` holds for `key` on `engine`, or None: for a caller that has no session to
+    load it with (`app.db_direct`); it takes the full way, which loads it."""
+    with _GUARD:
+        return _CACHES.get(engine, {}).get(key)
+
+
 @dataclass(frozen=True)
 class VersionFacts:
     """A study version as the participant's requests use it."""

@@ -15,6 +15,11 @@ object's cache key, so executing one again skips building and compiling it.
 
 Skipping the renewal is safe because a lease that needs none ends at least
 `lease - RENEW_SLACK` from now: nobody can take the slot over before this transaction commits.
+
+The statements run on a DBAPI connection of their own (`app.db_direct`), not through a Session:
+SQLAlchemy's per-request objects around them cost more than the statements. The study version's
+and the plan's facts come from the per-process cache; when one is not there yet the request
+goes the full way, which loads it.
 """
 
 from __future__ import annotations
@@ -24,14 +29,12 @@ from datetime import datetime, timedelta
 
 from sqlalchemy import Integer, SmallInteger, String, bindparam, case, literal, select
 from sqlalchemy.dialects import postgresql, sqlite
-from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
 
-from app.db import RetryTransaction
+from app.db_direct import DirectConnection, DirectStatement
 from app.errors import Conflict
 from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
 from app.services.assignment import RENEW_SLACK, AssignmentRules
-from app.services.facts import PlanFacts, plan_facts, version_facts
+from app.services.facts import PlanFacts, VersionFacts, known
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,7 @@ _STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _SLOTS, _SHOWN_TABLE = (
 # The participant (by study slug and session cookie) with every assignment and its slot's lease.
 # Table columns, not ORM attributes: the statement then runs as plain Core (no ORM compile
 # and result machinery), on the session's connection.
-_TARGET = (
+_TARGET = DirectStatement(
     select(_PARTICIPANTS.stage, _PARTICIPANTS.phase, _PARTICIPANTS.study_version_id, _ASSIGNMENTS.id,
            _ASSIGNMENTS.plan_id, _ASSIGNMENTS.position, _ASSIGNMENTS.status, _SLOTS.lease_expires_at,
            _SLOTS.completed_at, _SLOTS.id)
@@ -71,7 +74,8 @@ def _shown_upsert(insert):  # type: ignore[no-untyped-def]
 
 
 # The first time a step is shown is kept, the last one updated.
-_SHOWN = {"sqlite": _shown_upsert(sqlite.insert), "postgresql": _shown_upsert(postgresql.insert)}
+_SHOWN = {"sqlite": DirectStatement(_shown_upsert(sqlite.insert)),
+          "postgresql": DirectStatement(_shown_upsert(postgresql.insert))}
 
 
 def _label_upsert(insert):  # type: ignore[no-untyped-def]
@@ -95,17 +99,22 @@ def _label_upsert(insert):  # type: ignore[no-untyped-def]
     ).returning(label.value)
 
 
-_LABEL = {"sqlite": _label_upsert(sqlite.insert), "postgresql": _label_upsert(postgresql.insert)}
+_LABEL = {"sqlite": DirectStatement(_label_upsert(sqlite.insert)),
+          "postgresql": DirectStatement(_label_upsert(postgresql.insert))}
 
 
-def target(session: Session, *, slug: str, token: str, assignment_id: int, now: datetime,
+def target(connection: DirectConnection, *, slug: str, token: str, assignment_id: int, now: datetime,
            idle_minutes: int | None) -> Target | None:
     """The assignment, if the short path may write to it now; None sends the caller the full way."""
-    rows = session.connection().execute(_TARGET, {"slug": slug, "token": token}).all()
+    rows = connection.execute(_TARGET, {"slug": slug, "token": token})
     mine = next((row for row in rows if row[3] == assignment_id), None)
     if mine is None or mine[0] != "labelling" or mine[6] != "active":
         return None
-    rules = AssignmentRules.of(version_facts(session, mine[2]), mine[1], idle_minutes=idle_minutes)
+    version: VersionFacts | None = known(connection.engine, ("version", mine[2]))
+    plan: PlanFacts | None = known(connection.engine, ("plan", mine[4]))
+    if version is None or plan is None:
+        return None  # the full way loads them
+    rules = AssignmentRules.of(version, mine[1], idle_minutes=idle_minutes)
     lease = timedelta(minutes=rules.lease_minutes)
     renew_before = now + lease - min(RENEW_SLACK, lease / 2)
     positions: dict[int, bool] = {}
@@ -115,28 +124,19 @@ def target(session: Session, *, slug: str, token: str, assignment_id: int, now: 
             return None  # a lease to renew (or a slot gone): `refresh_leases` does that
     if not all(positions.values()):
         return None  # a lapsed position awaits its replacement
-    return Target(study_slug=slug, assignment_id=assignment_id, plan=plan_facts(session, mine[4]))
+    return Target(study_slug=slug, assignment_id=assignment_id, plan=plan)
 
 
-def _insert_or_retry(session: Session, statement: object, params: dict[str, object]) -> None:
-    """A unique-constraint race lost to a concurrent request reruns the transaction."""
-    try:
-        session.connection().execute(statement, params)  # type: ignore[call-overload]
-    except IntegrityError as error:
-        raise RetryTransaction() from error
+def record_shown(connection: DirectConnection, found: Target, *, step: int, now: datetime) -> None:
+    """A unique-constraint race lost to a concurrent request reruns the full way (`run_direct_write`)."""
+    connection.execute(_SHOWN[connection.dialect.name], {"aid": found.assignment_id, "step": step, "now": now})
 
 
-def record_shown(session: Session, found: Target, *, step: int, now: datetime) -> None:
-    connection = session.connection()
-    _insert_or_retry(session, _SHOWN[connection.dialect.name], {"aid": found.assignment_id, "step": step, "now": now})
-
-
-def record_label(session: Session, found: Target, *, step: int, value: int, now: datetime) -> int:
+def record_label(connection: DirectConnection, found: Target, *, step: int, value: int, now: datetime) -> int:
     """Store or change the step's label in one statement; the value stored."""
-    connection = session.connection()
-    stored = connection.execute(_LABEL[connection.dialect.name], {
+    rows = connection.execute(_LABEL[connection.dialect.name], {
         "aid": found.assignment_id, "step": step, "action": found.plan.steps[step - 1], "value": value,
-        "now": now}).scalar()
-    if stored is None:  # no "shown" row to take the time from
+        "now": now})
+    if not rows or rows[0][0] is None:  # no "shown" row to take the time from
         raise Conflict(f"Step {step} has not been shown yet: play the animation up to it first.")
-    return int(stored)
+    return int(rows[0][0])

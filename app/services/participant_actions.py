@@ -14,7 +14,8 @@ from datetime import datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db import run_short_write, run_write
+from app.db import run_write
+from app.db_direct import DirectConnection, run_direct_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import MAX_ID, Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
@@ -113,12 +114,12 @@ def _check_plan_key(plan: PlanFacts, plan_key: str) -> None:
                            "reload the page.")
 
 
-def _short_target(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
+def _short_target(connection: DirectConnection, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                   step: int, now: datetime, idle_minutes: int) -> hot_path.Target | None:
     """The plan form's assignment when `hot_path` can serve it (its key and step checked), else None."""
     if token is None or not (valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID):
         return None
-    found = hot_path.target(session, slug=slug, token=token, assignment_id=assignment_id, now=now,
+    found = hot_path.target(connection, slug=slug, token=token, assignment_id=assignment_id, now=now,
                             idle_minutes=idle_minutes)
     if found is not None:
         _check_plan_key(found.plan, plan_key)
@@ -131,16 +132,16 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
     """The animation showed `step`. Without JavaScript this is the "show next step" button of
     the plan form, so the labels ticked so far are saved in the same transaction."""
 
-    def short(s: Session) -> Redirect | None:
-        found = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+    def short(c: DirectConnection) -> Redirect | None:
+        found = _short_target(c, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
                               now=now, idle_minutes=idle_minutes)
         if found is None:
             return None
-        hot_path.record_shown(s, found, step=step, now=now)
+        hot_path.record_shown(c, found, step=step, now=now)
         return Redirect(f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
 
     if not any(name.startswith("label-") for name in labels):  # the animation's notice, no labels with it
-        done = run_short_write(session, short)
+        done = run_direct_write(session.get_bind(), short)  # type: ignore[arg-type]
         if done is not None:
             return done
 
@@ -160,16 +161,16 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
 
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
-    def short(s: Session) -> LabelStored | None:
-        found = _short_target(s, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
+    def short(c: DirectConnection) -> LabelStored | None:
+        found = _short_target(c, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
                               now=now, idle_minutes=idle_minutes)
         if found is None:
             return None
-        stored = hot_path.record_label(s, found, step=step, value=value, now=now)
+        stored = hot_path.record_label(c, found, step=step, value=value, now=now)
         return LabelStored(step=step, value=stored,
                            next_url=f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
 
-    done = run_short_write(session, short)
+    done = run_direct_write(session.get_bind(), short)  # type: ignore[arg-type]
     if done is not None:
         return done
 

@@ -1,10 +1,13 @@
 """What the requests a participant makes for every step ("shown", label) cost the database: they
 are about 85% of a launch's requests, and their statements were most of the server's CPU (issue 8,
-goal (a)). The usual case takes two statements, plus BEGIN IMMEDIATE on SQLite (PostgreSQL runs
-them in autocommit); a lease due for renewal still goes the full way and is renewed."""
+goal (a)). The usual case takes two statements, plus BEGIN IMMEDIATE and COMMIT on SQLite
+(PostgreSQL runs them in autocommit: two round trips); a lease due for renewal still goes the
+full way and is renewed. What is counted is what reaches the database driver (SQLite's trace of
+the statements it runs, libpq's trace of PostgreSQL's answers), whichever way the app sends it."""
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import timedelta
@@ -19,22 +22,45 @@ from app.config import Settings
 from app.models import Label, PlanSlot, StepShown
 
 JSON = {"Accept": "application/json"}
+TRANSACTION = {"BEGIN IMMEDIATE", "COMMIT", "ROLLBACK"}
 
 
 @contextmanager
 def statements(client: TestClient) -> Iterator[list[str]]:
-    """The SQL the app's request engine sends while the block runs."""
+    """The statements (SQLite) or round trips (PostgreSQL, one per answer the server completes)
+    of the app's request engine while the block runs, BEGIN and COMMIT left out."""
     engine = client.app.state.db.engine  # type: ignore[attr-defined]
     sent: list[str] = []
+    trace = tempfile.TemporaryFile()
+    traced: list[object] = []
 
-    def note(_conn, _cursor, statement, _params, _context, _many):  # type: ignore[no-untyped-def]
-        sent.append(statement)
+    def on_checkout(dbapi_connection, _record, _proxy):  # type: ignore[no-untyped-def]
+        traced.append(dbapi_connection)
+        if engine.dialect.name == "sqlite":
+            dbapi_connection.set_trace_callback(lambda sql: sent.append(sql) if sql not in TRANSACTION else None)
+        else:
+            import psycopg
 
-    event.listen(engine, "before_cursor_execute", note)
+            dbapi_connection.pgconn.trace(trace.fileno())
+            dbapi_connection.pgconn.set_trace_flags(psycopg.pq.Trace.SUPPRESS_TIMESTAMPS)
+
+    def on_checkin(dbapi_connection, _record):  # type: ignore[no-untyped-def]
+        if engine.dialect.name == "sqlite":
+            dbapi_connection.set_trace_callback(None)
+        else:
+            dbapi_connection.pgconn.untrace()
+
+    event.listen(engine, "checkout", on_checkout)
+    event.listen(engine, "checkin", on_checkin)
     try:
         yield sent
     finally:
-        event.remove(engine, "before_cursor_execute", note)
+        event.remove(engine, "checkout", on_checkout)
+        event.remove(engine, "checkin", on_checkin)
+        trace.seek(0)
+        sent += [line for line in trace.read().decode().splitlines() if "\tReadyForQuery" in line]
+        trace.close()
+    assert traced, "no connection was used"
 
 
 def test_shown_and_label_take_two_statements_in_the_usual_case(on_first_plan: OnPlan, client: TestClient,
@@ -42,14 +68,13 @@ def test_shown_and_label_take_two_statements_in_the_usual_case(on_first_plan: On
     _, plan, token, key = on_first_plan
     form = {"csrf": token, "plan": key}
     client.post(f"{plan.url.path}/shown", data=form | {"step": "1"}, headers=JSON)  # warm the caches
-    begin = 1 if settings.is_sqlite else 0  # BEGIN IMMEDIATE; PostgreSQL runs them in autocommit
     with statements(client) as sent:
         assert client.post(f"{plan.url.path}/shown", data=form | {"step": "2"}, headers=JSON).status_code == 200
-    assert len(sent) == 2 + begin, sent
+    assert len(sent) == 2, sent
     with statements(client) as sent:
         r = client.post(f"{plan.url.path}/labels", data=form | {"step": "2", "value": "1"}, headers=JSON)
     assert r.status_code == 200 and r.json()["saved"] is True
-    assert len(sent) == 2 + begin, sent
+    assert len(sent) == 2, sent
     with Session(engine) as s:
         label = s.scalar(select(Label))
         shown = s.scalar(select(StepShown).where(StepShown.step == 2))
