@@ -9,7 +9,9 @@ program asking for JSON gets `{"error": ..., "detail": ...}`. A busy database is
 Three small ASGI middlewares wrap everything: `BodyLimit` (413 beyond `max_body_bytes`, counted
 as the body arrives, so a 200 MB form is never read into memory), `SecurityHeaders` (CSP,
 HSTS in production, no-store on participant pages) and `Admission` (at most
-`requests_in_progress` requests in the app at once, the rest queued; /healthz goes past it).
+`requests_in_progress` requests in the app at once, the rest queued; /healthz goes past it);
+inside them `StepShortcut` hands a step's "shown" and label POSTs to their route functions
+without FastAPI's router.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from app.db import Database
 from app.deps import Limits
 from app.errors import AppError, DatabaseBusy, NoSession, PayloadTooLarge, TooManyRequests
 from app.routes import admin, loop, participant
+from app.routes.step_shortcut import StepShortcut
 from app.schemas import ErrorBody, Health
 from app.templating import file_version, is_htmx, render
 
@@ -208,6 +211,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     admin.register(app)
     loop.register(app)
     app.mount("/static", VersionedStatic(directory=str(project_root() / "static")), name="static")
+    app.add_middleware(StepShortcut, on_error=handle_error)
     app.add_middleware(Admission, limit=settings.requests_in_progress, timeout=settings.db_queue_timeout_seconds,
                        refuse=_busy)
     app.add_middleware(SecurityHeaders, production=settings.is_production)
