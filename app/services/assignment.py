@@ -226,14 +226,8 @@ def refresh_leases(session: Session, *, participant: Participant, now: datetime,
         return []
     rules = _rules(session, participant, idle_minutes)
     lease = timedelta(minutes=rules.lease_minutes)
-    active = select(Assignment.id).where(Assignment.participant_id == participant.id, Assignment.status == "active")
-    session.execute(
-        update(PlanSlot)
-        .where(PlanSlot.assignment_id.in_(active.scalar_subquery()), PlanSlot.completed_at.is_(None),
-               or_(PlanSlot.lease_expires_at.is_(None), PlanSlot.lease_expires_at < now + lease - min(RENEW_SLACK, lease / 2)))
-        .values(lease_expires_at=now + lease)
-        .execution_options(synchronize_session=False)
-    )
+    session.connection().execute(_RENEW, {"participant_id": participant.id, "until": now + lease,
+                                          "renew_before": now + lease - min(RENEW_SLACK, lease / 2)})
     held = held_assignments(session, participant.id)
     covered = {a.position for a in held if a.status != "lapsed"}
     uncovered = sorted({a.position for a in held} - covered)
@@ -246,7 +240,23 @@ def refresh_leases(session: Session, *, participant: Participant, now: datetime,
 
 
 _ASSIGNMENTS = Assignment.__table__.c  # type: ignore[attr-defined]
-# Table columns: a plain Core statement, run on the session's connection.
+_SLOTS = PlanSlot.__table__.c  # type: ignore[attr-defined]
+# Table columns: plain Core statements built once, run on the session's connection (an ORM
+# bulk UPDATE built per call went through the ORM's compile and cache-key work every submit).
+_RENEW = (
+    update(PlanSlot.__table__)
+    .where(_SLOTS.assignment_id.in_(select(_ASSIGNMENTS.id).where(
+        _ASSIGNMENTS.participant_id == bindparam("participant_id"), _ASSIGNMENTS.status == "active").scalar_subquery()),
+        _SLOTS.completed_at.is_(None),
+        or_(_SLOTS.lease_expires_at.is_(None),
+            _SLOTS.lease_expires_at < bindparam("renew_before", type_=_SLOTS.lease_expires_at.type)))
+    .values(lease_expires_at=bindparam("until", type_=_SLOTS.lease_expires_at.type))
+)
+_COMPLETE = (
+    update(PlanSlot.__table__)
+    .where(_SLOTS.assignment_id == bindparam("aid"), _SLOTS.completed_at.is_(None))
+    .values(completed_at=bindparam("now", type_=_SLOTS.completed_at.type), lease_expires_at=None)
+)
 _HELD = select(_ASSIGNMENTS.id, _ASSIGNMENTS.position, _ASSIGNMENTS.status).where(
     _ASSIGNMENTS.participant_id == bindparam("participant_id"))
 
@@ -266,12 +276,7 @@ def assignments_of(session: Session, participant: Participant) -> list[Assignmen
 
 def complete_slot(session: Session, *, assignment: Assignment, now: datetime) -> bool:
     """Make the assignment's slot permanent; False if the slot is no longer this assignment's."""
-    result = session.execute(
-        update(PlanSlot)
-        .where(PlanSlot.assignment_id == assignment.id, PlanSlot.completed_at.is_(None))
-        .values(completed_at=now, lease_expires_at=None)
-        .execution_options(synchronize_session=False)
-    )
+    result = session.connection().execute(_COMPLETE, {"aid": assignment.id, "now": now})
     return result.rowcount == 1
 
 
