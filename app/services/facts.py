@@ -49,6 +49,13 @@ def known(engine: Engine, key: Hashable) -> Any | None:
         return _CACHES.get(engine, {}).get(key)
 
 
+def remember(engine: Engine, key: Hashable, value: Any) -> None:
+    """Keep `value` for `key` on `engine`: something that never changes, read by a caller that
+    queried it anyway (`app.services.hot_path`)."""
+    with _GUARD:
+        _CACHES.setdefault(engine, {}).setdefault(key, value)
+
+
 @dataclass(frozen=True)
 class VersionFacts:
     """A study version as the participant's requests use it."""

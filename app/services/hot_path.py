@@ -34,7 +34,7 @@ from app.db_direct import DirectConnection, DirectStatement
 from app.errors import Conflict
 from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
 from app.services.assignment import RENEW_SLACK, AssignmentRules
-from app.services.facts import PlanFacts, VersionFacts, known
+from app.services.facts import PlanFacts, VersionFacts, known, remember
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,7 @@ _SHOWN = {"sqlite": DirectStatement(_shown_upsert(sqlite.insert)),
 
 
 def _label_upsert(insert):  # type: ignore[no-untyped-def]
-    """Insert the label with the step's first-shown time, or change its value (counting the change
-    and its time only when the value differs); nothing when the step was never shown."""
+    """Insert the label with the step's first-shown time; nothing when the step was never shown."""
     label = Label.__table__.c  # type: ignore[attr-defined]
     stamp = bindparam("now", type_=label.labelled_at.type)
     source = select(bindparam("aid", type_=Integer), bindparam("step", type_=Integer),
@@ -88,8 +87,14 @@ def _label_upsert(insert):  # type: ignore[no-untyped-def]
                     _SHOWN_TABLE.first_shown_at, stamp, stamp, literal(0, Integer)).where(
         _SHOWN_TABLE.assignment_id == bindparam("aid", type_=Integer),
         _SHOWN_TABLE.step == bindparam("step", type_=Integer))
-    statement = insert(Label.__table__).from_select(
-        ["assignment_id", "step", "action", "value", "shown_at", "labelled_at", "updated_at", "changes"], source)
+    return label_conflict(insert(Label.__table__).from_select(
+        ["assignment_id", "step", "action", "value", "shown_at", "labelled_at", "updated_at", "changes"], source))
+
+
+def label_conflict(statement):  # type: ignore[no-untyped-def]
+    """A label insert that, for a step labelled already, changes the value instead (counting the
+    change and its time only when the value differs); it returns the value stored."""
+    label = Label.__table__.c  # type: ignore[attr-defined]
     changed = label.value != statement.excluded.value
     return statement.on_conflict_do_update(
         index_elements=[label.assignment_id, label.step],
@@ -103,12 +108,27 @@ _LABEL = {"sqlite": DirectStatement(_label_upsert(sqlite.insert)),
           "postgresql": DirectStatement(_label_upsert(postgresql.insert))}
 
 
+def participant_key(slug: str, token: str) -> tuple[str, str, str]:
+    """The cache key of a participant's study version id and phase."""
+    return ("participant", slug, token)
+
+
+def assignment_key(assignment_id: int) -> tuple[str, int]:
+    """The cache key of an assignment's plan id."""
+    return ("assignment plan", assignment_id)
+
+
 def target(connection: DirectConnection, *, slug: str, token: str, assignment_id: int, now: datetime,
            idle_minutes: int | None) -> Target | None:
     """The assignment, if the short path may write to it now; None sends the caller the full way."""
     rows = connection.execute(_TARGET, {"slug": slug, "token": token})
     mine = next((row for row in rows if row[3] == assignment_id), None)
-    if mine is None or mine[0] != "labelling" or mine[6] != "active":
+    if mine is None:
+        return None
+    # Never changing once the participant consented: `app.services.guarded_write` uses them.
+    remember(connection.engine, participant_key(slug, token), (mine[2], mine[1]))
+    remember(connection.engine, assignment_key(assignment_id), mine[4])
+    if mine[0] != "labelling" or mine[6] != "active":
         return None
     version: VersionFacts | None = known(connection.engine, ("version", mine[2]))
     plan: PlanFacts | None = known(connection.engine, ("plan", mine[4]))

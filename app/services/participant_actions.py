@@ -19,7 +19,7 @@ from app.db_direct import DirectConnection, run_direct_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import MAX_ID, Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
-from app.services import flow, hot_path
+from app.services import flow, guarded_write, hot_path
 from app.services.facts import PlanFacts, plan_facts
 from app.services.participant_pages import (
     current_url,
@@ -114,11 +114,17 @@ def _check_plan_key(plan: PlanFacts, plan_key: str) -> None:
                            "reload the page.")
 
 
+def _valid_address(slug: str, token: str | None, assignment_id: int) -> bool:
+    """Whether the short paths may look the request up at all (else the full way answers it)."""
+    return token is not None and valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID
+
+
 def _short_target(connection: DirectConnection, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                   step: int, now: datetime, idle_minutes: int) -> hot_path.Target | None:
     """The plan form's assignment when `hot_path` can serve it (its key and step checked), else None."""
-    if token is None or not (valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID):
+    if not _valid_address(slug, token, assignment_id):
         return None
+    assert token is not None
     found = hot_path.target(connection, slug=slug, token=token, assignment_id=assignment_id, now=now,
                             idle_minutes=idle_minutes)
     if found is not None:
@@ -133,6 +139,10 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
     the plan form, so the labels ticked so far are saved in the same transaction."""
 
     def short(c: DirectConnection) -> Redirect | None:
+        if _valid_address(slug, token, assignment_id) and guarded_write.record_shown(
+                c, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step, now=now,
+                idle_minutes=idle_minutes):
+            return Redirect(f"/s/{slug}/plans/{assignment_id}?step={step}#step-{step}")
         found = _short_target(c, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
                               now=now, idle_minutes=idle_minutes)
         if found is None:
@@ -162,6 +172,13 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
     def short(c: DirectConnection) -> LabelStored | None:
+        if _valid_address(slug, token, assignment_id):
+            once = guarded_write.record_label(c, slug=slug, token=token, assignment_id=assignment_id,
+                                              plan_key=plan_key, step=step, value=value, now=now,
+                                              idle_minutes=idle_minutes)
+            if once is not None:
+                return LabelStored(step=step, value=once,
+                                   next_url=f"/s/{slug}/plans/{assignment_id}?step={step}#step-{step}")
         found = _short_target(c, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step,
                               now=now, idle_minutes=idle_minutes)
         if found is None:

@@ -1,8 +1,9 @@
 """What the requests a participant makes for every step ("shown", label) cost the database: they
 are about 85% of a launch's requests, and their statements were most of the server's CPU (issue 8,
-goal (a)). The usual case takes two statements, plus BEGIN IMMEDIATE and COMMIT on SQLite
-(PostgreSQL runs them in autocommit: two round trips); a lease due for renewal still goes the
-full way and is renewed. What is counted is what reaches the database driver (SQLite's trace of
+goal (a)). The usual case takes one statement once the server process knows the participant
+(two before), plus BEGIN IMMEDIATE and COMMIT on SQLite (PostgreSQL runs it in autocommit: one
+round trip); a lease due for renewal, another participant's plan or a submitted one still go
+the full way. What is counted is what reaches the database driver (SQLite's trace of
 the statements it runs, libpq's trace of PostgreSQL's answers), whichever way the app sends it."""
 
 from __future__ import annotations
@@ -63,22 +64,66 @@ def statements(client: TestClient) -> Iterator[list[str]]:
     assert traced, "no connection was used"
 
 
-def test_shown_and_label_take_two_statements_in_the_usual_case(on_first_plan: OnPlan, client: TestClient,
-                                                                settings: Settings, engine) -> None:
+def test_shown_and_label_take_one_statement_each_once_the_participant_is_known(
+        on_first_plan: OnPlan, client: TestClient, engine) -> None:  # type: ignore[no-untyped-def]
     _, plan, token, key = on_first_plan
     form = {"csrf": token, "plan": key}
-    client.post(f"{plan.url.path}/shown", data=form | {"step": "1"}, headers=JSON)  # warm the caches
-    with statements(client) as sent:
+    # The first: the participant's assignments read (the process remembers what never changes),
+    # then the full way, which loads the plan.
+    client.post(f"{plan.url.path}/shown", data=form | {"step": "1"}, headers=JSON)
+    with statements(client) as sent:  # from now on their checks and the write in one statement
         assert client.post(f"{plan.url.path}/shown", data=form | {"step": "2"}, headers=JSON).status_code == 200
-    assert len(sent) == 2, sent
+    assert len(sent) == 1, sent
     with statements(client) as sent:
         r = client.post(f"{plan.url.path}/labels", data=form | {"step": "2", "value": "1"}, headers=JSON)
-    assert r.status_code == 200 and r.json()["saved"] is True
-    assert len(sent) == 2, sent
+    assert r.status_code == 200 and r.json() == {"step": 2, "value": 1, "saved": True}
+    assert len(sent) == 1, sent
     with Session(engine) as s:
         label = s.scalar(select(Label))
         shown = s.scalar(select(StepShown).where(StepShown.step == 2))
         assert (label.step, label.value, label.changes, label.shown_at) == (2, 1, 0, shown.first_shown_at)
+
+
+def test_a_known_participant_writing_to_someone_elses_plan_is_refused_and_nothing_changes(
+        on_first_plan: OnPlan, client: TestClient, engine) -> None:  # type: ignore[no-untyped-def]
+    from test_invalid_input import snapshot
+    from webtest_support import Walker, plan_form
+
+    _, plan, token, key = on_first_plan
+    other = Walker(TestClient(client.app, follow_redirects=False), pid="intruder")
+    other_page = other.first_plan()
+    other_token, other_key = plan_form(other_page.text)
+    for _ in range(2):  # both known to the process, both assignments' plans too
+        for client_, page, csrf, plan_key in ((client, plan, token, key), (other.client, other_page, other_token, other_key)):
+            form = {"csrf": csrf, "plan": plan_key, "step": "1"}
+            assert client_.post(f"{page.url.path}/shown", data=form, headers=JSON).status_code == 200
+    before = snapshot(engine)
+    for path, extra in (("/shown", {}), ("/labels", {"value": "1"})):
+        r = other.client.post(f"{plan.url.path}{path}", data={"csrf": other_token, "plan": key, "step": "1"} | extra,
+                              headers=JSON)
+        assert r.status_code == 403 and "another participant" in r.json()["detail"]
+    assert snapshot(engine) == before
+
+
+def test_a_submitted_plan_takes_no_new_label_once_its_participant_is_known(
+        on_first_plan: OnPlan, client: TestClient, engine) -> None:  # type: ignore[no-untyped-def]
+    import re
+
+    from test_invalid_input import snapshot
+
+    _, plan, token, key = on_first_plan
+    steps = len(re.findall(r'class="step[ "]', plan.text))
+    form = {"csrf": token, "plan": key}
+    for step in range(1, steps + 1):
+        for _ in range(2):
+            assert client.post(f"{plan.url.path}/shown", data=form | {"step": str(step)}, headers=JSON).status_code == 200
+        assert client.post(f"{plan.url.path}/labels", data=form | {"step": str(step), "value": "1"},
+                           headers=JSON).status_code == 200
+    assert client.post(plan.url.path, data=form | {f"label-{k}": "1" for k in range(1, steps + 1)}).status_code == 303
+    before = snapshot(engine)
+    r = client.post(f"{plan.url.path}/labels", data=form | {"step": "1", "value": "0"}, headers=JSON)
+    assert r.status_code == 409 and "already submitted" in r.json()["detail"]
+    assert snapshot(engine) == before
 
 
 def test_the_same_label_again_is_no_change_and_another_value_is_one(on_first_plan: OnPlan, client: TestClient,
