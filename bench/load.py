@@ -14,8 +14,9 @@ way a browser without JavaScript would (plus the JSON "shown"/label posts plan.j
 A request answered 503 is counted and retried after its Retry-After, as a person would.
 
 Then the same number of clients hit /healthz at once (the baseline: the cheapest request the
-server answers, at the same concurrency, same process, same machine), and a probe measures
-/healthz throughout the flow. It prints requests per second, p50/p95/p99 of the study link, the
+server answers, at the same concurrency, same process, same machine), and two probes measure
+/healthz throughout the flow: one on the client's event loop, one from a process of its own (the
+first also waits for the client's busy loop). It prints requests per second, p50/p95/p99 of the study link, the
 label POST and the plan submit against /healthz, the errors by status, and checks the database:
 exactly the acknowledged labels, submits and answers are stored, no plan has more than k
 participants, nobody has a plan twice. Exit status 1 if a check fails.
