@@ -58,9 +58,10 @@ class Settings(BaseSettings):
     # exactly this many connections (one per thread), so no request ever waits for the pool.
     # Few: their work is mostly Python (SQLAlchemy) under the GIL, so more threads add no
     # throughput and slow the event loop that serves /healthz and parses every request.
-    # 0 (the default) means 4 on SQLite (writers take turns anyway) and 8 on PostgreSQL, where
-    # a thread spends much of a request waiting for the server's answers and for commits, so
-    # more threads keep the CPU busy (measured with bench/load.py, see the README).
+    # 0 (the default) means 2 on SQLite (writers take turns anyway, and every thread more is one
+    # more contender for the GIL: 2 served 10-20% more requests per second than 4) and 8 on
+    # PostgreSQL, where a thread spends much of a request waiting for the server's answers and
+    # for commits, so more threads keep the CPU busy (measured with bench/load.py, see the README).
     db_threads: int = Field(default=0, ge=0, le=200)
     # A request that waited this long for a free database thread, or for admission (below), gets
     # 503 + Retry-After (the waiting is first come, first served; the old behaviour was a 30 s
@@ -94,7 +95,7 @@ class Settings(BaseSettings):
         if not self.database_url:
             self.database_url = f"sqlite:///{(DEFAULT_DATA_DIR / 'explicable.db').as_posix()}"
         if not self.db_threads:
-            self.db_threads = 4 if self.is_sqlite else 8
+            self.db_threads = 2 if self.is_sqlite else 8
         if not self.requests_in_progress:
             self.requests_in_progress = 8 * self.db_threads
         if self.environment == "production" and self.secret_key == DEVELOPMENT_SECRET:
