@@ -59,7 +59,7 @@ class Settings(BaseSettings):
     # Few: their work is mostly Python (SQLAlchemy) under the GIL, so more threads add no
     # throughput and slow the event loop that serves /healthz and parses every request.
     # 0 (the default) means 2 on SQLite (writers take turns anyway, and every thread more is one
-    # more contender for the GIL: 2 served 10-20% more requests per second than 4) and 8 on
+    # more contender for the GIL: 2 served 8-19% more requests per second than 4) and 8 on
     # PostgreSQL, where a thread spends much of a request waiting for the server's answers and
     # for commits, so more threads keep the CPU busy (measured with bench/load.py, see the README).
     db_threads: int = Field(default=0, ge=0, le=200)
