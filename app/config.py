@@ -58,13 +58,20 @@ class Settings(BaseSettings):
     # exactly this many connections (one per thread), so no request ever waits for the pool.
     # Few: their work is mostly Python (SQLAlchemy) under the GIL, so more threads add no
     # throughput and slow the event loop that serves /healthz and parses every request.
-    # 0 (the default) means 4 on SQLite (writers take turns anyway) and 8 on PostgreSQL, where
-    # a thread spends much of a request waiting for the server's answers and for commits, so
-    # more threads keep the CPU busy (measured with bench/load.py, see the README).
+    # 0 (the default) means 2 on SQLite (writers take turns anyway, and every thread more is one
+    # more contender for the GIL: 2 served 8-19% more requests per second than 4) and 8 on
+    # PostgreSQL, where a thread spends much of a request waiting for the server's answers and
+    # for commits, so more threads keep the CPU busy (measured with bench/load.py, see the README).
     db_threads: int = Field(default=0, ge=0, le=200)
-    # A request that waited this long for a free database thread gets 503 + Retry-After (the
-    # waiting is first come, first served; the old behaviour was a 30 s pool timeout, then 500).
+    # A request that waited this long for a free database thread, or for admission (below), gets
+    # 503 + Retry-After (the waiting is first come, first served; the old behaviour was a 30 s
+    # pool timeout, then 500).
     db_queue_timeout_seconds: float = Field(default=10.0, gt=0, le=60)
+    # Requests inside the application at once (per server process); the others wait in arrival
+    # order, costing the event loop nothing, so that /healthz (which is never queued) meets a loop
+    # with at most this many requests on it. 0 (the default) means 8 x `db_threads`:
+    # enough to keep every database thread busy (measured with bench/load.py, see the README).
+    requests_in_progress: int = Field(default=0, ge=0, le=10_000)
     # /healthz answers within this long, 503 when the database did not answer in time.
     health_timeout_seconds: float = Field(default=0.8, gt=0, le=10)
     # The whole request body may be at most this many bytes; larger requests get 413.
@@ -88,7 +95,9 @@ class Settings(BaseSettings):
         if not self.database_url:
             self.database_url = f"sqlite:///{(DEFAULT_DATA_DIR / 'explicable.db').as_posix()}"
         if not self.db_threads:
-            self.db_threads = 4 if self.is_sqlite else 8
+            self.db_threads = 2 if self.is_sqlite else 8
+        if not self.requests_in_progress:
+            self.requests_in_progress = 8 * self.db_threads
         if self.environment == "production" and self.secret_key == DEVELOPMENT_SECRET:
             raise ValueError(
                 "SECRET_KEY is the development default; set SECRET_KEY to a long random value "

@@ -42,6 +42,20 @@ def cached(session: Session, key: Hashable, compute: Callable[[], T]) -> T:
         return cache.setdefault(key, value)  # type: ignore[no-any-return]
 
 
+def known(engine: Engine, key: Hashable) -> Any | None:
+    """What `cached` holds for `key` on `engine`, or None: for a caller that has no session to
+    load it with (`app.db_direct`); it takes the full way, which loads it."""
+    with _GUARD:
+        return _CACHES.get(engine, {}).get(key)
+
+
+def remember(engine: Engine, key: Hashable, value: Any) -> None:
+    """Keep `value` for `key` on `engine`: something that never changes, read by a caller that
+    queried it anyway (`app.services.hot_path`)."""
+    with _GUARD:
+        _CACHES.setdefault(engine, {}).setdefault(key, value)
+
+
 @dataclass(frozen=True)
 class VersionFacts:
     """A study version as the participant's requests use it."""
