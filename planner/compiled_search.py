@@ -49,6 +49,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from itertools import chain
+from operator import attrgetter
 
 import numpy as np
 from numba import njit
@@ -119,12 +121,12 @@ def _grown(a: np.ndarray, size: int, fill: int = 0) -> np.ndarray:
     return new
 
 
-def _ragged(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of ints as (starts, flat): row i is flat[starts[i]:starts[i + 1]]."""
-    starts = np.zeros(len(rows) + 1, dtype=np.int64)
-    starts[1:] = np.cumsum([len(r) for r in rows])
-    flat = np.asarray([x for r in rows for x in r], dtype=np.int64)
-    return starts, flat if flat.size else np.zeros(1, dtype=np.int64)
+def _packed_links(keys: list[int], n_atoms: int, vocabulary: int) -> np.ndarray:
+    """`link_key`s as the kernel packs them (see the module docstring)."""
+    atoms = max(1, n_atoms)
+    field = 0xFFFF_FFFF
+    return np.asarray([((k >> LINK_PRODUCER_SHIFT) * atoms + ((k >> LINK_ATOM_SHIFT) & field)) * vocabulary + (k & field)
+                       for k in keys], dtype=np.int64)
 
 
 class CompiledSearch:
@@ -173,8 +175,8 @@ class CompiledSearch:
                                *_row_atoms(h_pre))
         # E(P_H): distinct action sets and link sets as id lists, and each plan's states
         e = expected
-        self.e_action_start, self.e_action = _ragged([list(iter_bits(a)) for a in _distinct(p.actions for p in e.plans)])
-        self.e_link_start, self.e_link = _ragged([list(iter_bits(a)) for a in _distinct(p.links for p in e.plans)])
+        self.e_action_start, self.e_action = _row_atoms(e.action_words)
+        self.e_link_start, self.e_link = _row_atoms(e.link_words)
         self.e_action_of, self.e_link_of = e.action_of, e.link_of
         self.e_states, self.e_lengths = e.states, e.lengths
         # the model
@@ -199,7 +201,7 @@ class CompiledSearch:
         links = _power_of_two(max(1024, 2 * len(keys)))
         self.link_table = np.full(2 * links, EMPTY, dtype=np.int64)
         self.link_values = np.zeros(2 * links, dtype=np.int64)
-        _insert(self.link_table, self.link_values, np.asarray([self._pack(k) for k in keys], dtype=np.int64),
+        _insert(self.link_table, self.link_values, _packed_links(keys, n_atoms, self.vocabulary_size),
                 np.arange(len(keys), dtype=np.int64))
         self.counters[C_LINKS] = len(keys)
         self.root_mid = space.state_id(robot.init)
@@ -273,13 +275,6 @@ class CompiledSearch:
         self.heap_h[0] = -np.inf
         self.counters[C_HEAP] = 1
         self.counters[C_GENERATED] = 1
-
-    def _pack(self, key: int) -> int:
-        """A `link_key` as the kernel packs it (see the module docstring)."""
-        producer = key >> LINK_PRODUCER_SHIFT
-        atom = (key >> LINK_ATOM_SHIFT) & 0xFFFF_FFFF
-        consumer = key & 0xFFFF_FFFF
-        return (producer * max(1, self.n_atoms) + atom) * self.vocabulary_size + consumer
 
     def _grow(self) -> None:
         """Room for what the kernel asked (`need`, by resource: see planner.compiled_states)."""
@@ -407,37 +402,59 @@ _UNKNOWN_IS_MINUS_ONE = frozenset({"hg", "hp_action", "hs_index"})
 
 def _action_rows(actions: tuple[GroundAction, ...], width: int) -> tuple[np.ndarray, ...]:
     """The actions' pre_pos, pre_neg, delete and add masks, each as rows of `width` little-endian
-    64-bit words (one join and one buffer for all four: per-mask conversions cost more than the
-    rest of a small search's set-up)."""
+    64-bit words. Per-mask Python work is what a small search's set-up cost: with one word (up to
+    64 atoms) numpy converts the ints itself, in one call; wider masks go through one join of
+    `to_bytes` and one buffer."""
     if not actions:  # no rows: nothing applies
         return tuple(np.zeros((0, width), dtype=np.uint64) for _ in range(4))
+    if width == 1:
+        rows = np.array([[a.pre_pos for a in actions], [a.pre_neg for a in actions],
+                         [a.delete for a in actions], [a.add for a in actions]], dtype=np.uint64)
+        return tuple(rows[k].reshape(len(actions), 1) for k in range(4))
     n = 8 * width
-    raw = b"".join([b for a in actions for b in (a.pre_pos.to_bytes(n, "little"), a.pre_neg.to_bytes(n, "little"),
-                                                 a.delete.to_bytes(n, "little"), a.add.to_bytes(n, "little"))])
+    raw = b"".join([m.to_bytes(n, "little") for m in chain.from_iterable(map(_MASKS, actions))])
     rows = np.frombuffer(raw, dtype=np.uint64).reshape(len(actions), 4, width)
     return tuple(np.ascontiguousarray(rows[:, k]) for k in range(4))
 
 
+#: An action's masks in `_action_rows`' order.
+_MASKS = attrgetter("pre_pos", "pre_neg", "delete", "add")
+
+
 def _row_atoms(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row of words, the indices of its set bits, lowest first, as (starts, flat)."""
-    bits = np.unpackbits(rows.view(np.uint8), axis=1, bitorder="little")
-    which, atoms = np.nonzero(bits)
-    return _starts(np.bincount(which, minlength=rows.shape[0])), atoms.astype(np.int64)
+    starts = np.empty(rows.shape[0] + 1, dtype=np.int64)
+    return starts, _set_bits(rows, starts)
 
 
-def _starts(counts: np.ndarray) -> np.ndarray:
-    """Row starts of a ragged array from its row lengths (row i: flat[starts[i]:starts[i + 1]])."""
-    starts = np.zeros(len(counts) + 1, dtype=np.int64)
-    np.cumsum(counts, out=starts[1:])
-    return starts
+@njit(cache=True)
+def _set_bits(rows, starts):  # pragma: no cover - compiled
+    """`_row_atoms`' kernel (numpy's unpackbits and nonzero cost more than the count itself):
+    fills `starts` and returns the flat bit indices (at least one entry, as the search's other
+    flat arrays)."""
+    starts[0] = 0
+    for i in range(rows.shape[0]):
+        count = 0
+        for w in range(rows.shape[1]):
+            count += popcount(rows[i, w])
+        starts[i + 1] = starts[i] + count
+    flat = np.zeros(max(1, starts[rows.shape[0]]), dtype=np.int64)
+    k = 0
+    for i in range(rows.shape[0]):
+        for w in range(rows.shape[1]):
+            x = rows[i, w]
+            b = 64 * w
+            while x:
+                if x & np.uint64(1):
+                    flat[k] = b
+                    k += 1
+                x >>= np.uint64(1)
+                b += 1
+    return flat
 
 
 def _power_of_two(n: int) -> int:
     return 1 << max(0, n - 1).bit_length()
-
-
-def _distinct(values):  # type: ignore[no-untyped-def]
-    return list(dict.fromkeys(values))
 
 
 # ------------------------------------------------------------------------------------- kernel
