@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -32,14 +33,17 @@ def _with_beacon(domain_text: str) -> str:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("instance_id, beacon", [
-    ("gripper/prob01", True),
-    ("blocks/probBLOCKS-4-0", False),
-    ("blocks/probBLOCKS-4-0", True),
-    ("transport-opt08-strips/p01", False),
-    ("elevators-opt08-strips/p01", True),
+@pytest.mark.parametrize("instance_id, beacon, models", [
+    ("gripper/prob01", True, (_forest, _tree)),
+    ("blocks/probBLOCKS-4-0", False, (_forest, _tree)),
+    ("blocks/probBLOCKS-4-0", True, (_forest, _tree)),
+    ("transport-opt08-strips/p01", False, (_forest, _tree)),
+    # the forest only: the time goes to settling M_H's states (the Python loop's Dijkstra, about
+    # 5 s a search), the same for either model, and the tree is covered by the tasks above
+    ("elevators-opt08-strips/p01", True, (_forest,)),
 ])
-def test_the_compiled_loop_equals_the_python_loop_on_ipc_tasks(instance_id: str, beacon: bool) -> None:
+def test_the_compiled_loop_equals_the_python_loop_on_ipc_tasks(instance_id: str, beacon: bool,
+                                                               models: tuple[Callable[[], object], ...]) -> None:
     """Same candidates, scores, features, expected plans, node counts and budget cuts, bit for
     bit, on tasks with more atoms than one 64-bit word, hundreds of actions, action costs, and
     (with the beacon) states M_H cannot reach; the node budget cuts the larger ones partway."""
@@ -50,7 +54,7 @@ def test_the_compiled_loop_equals_the_python_loop_on_ipc_tasks(instance_id: str,
     robot_task, human_task = ground_pair(robot, human, parse_problem(inst.problem.read_text(), "p.pddl", robot))
     plans, complete = expected_plans(human_task, limit=20, time_limit=30.0)
     bound = (optimal_plan(robot_task).cost or 0) + 1
-    for model in (compile_model(_forest()), compile_model(_tree())):
+    for model in (compile_model(make()) for make in models):
         inp = SearchInput(robot_task, human_task, model, plans, expected_complete=complete)
         budget = ReconcileBudget(max_nodes=3000, time_limit=None, max_solutions=None)
         compiled = reconcile(inp, max_cost=bound, budget=budget)
