@@ -5,6 +5,11 @@ unsolvable tasks, and under each budget."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 from search_tasks import TINY, chains, clique, tiny_task, toggles
 from test_search import ipc_task
@@ -13,7 +18,6 @@ from planner.search import SearchBudget, optimal_plan
 from planner.search.astar import uniform_cost_reference
 from planner.search.blind_kernel import uniform_cost
 from planner.search.budget import resident_mb
-from planner.search.packed import packed_task
 from planner.search.successors import SuccessorGenerator
 from planner.task import Task
 
@@ -64,15 +68,32 @@ def test_a_passed_deadline_stops_it_before_the_first_expansion() -> None:
     assert (r.status, r.stopped_by, r.plan, r.expanded) == ("timeout", "time_limit", None, 0)
 
 
+# Run in a fresh process: resident memory is what the budget measures, and in a long test run
+# the memory earlier tests freed is reused first, so a search of a few MiB may not grow it at all.
+_MEMORY_BUDGET = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from search_tasks import toggles
+from planner.search import SearchBudget
+from planner.search.blind_kernel import uniform_cost
+from planner.search.packed import packed_task
+from planner.search.successors import SuccessorGenerator
+task = toggles(16)
+gen = SuccessorGenerator(task)
+packed_task(task, gen)
+uniform_cost(task, SearchBudget(max_expansions=1, max_memory_mb=1000), gen)
+r = uniform_cost(task, SearchBudget(max_memory_mb=1), gen)
+print(json.dumps([r.status, r.stopped_by, r.plan, r.expanded]))
+"""
+
+
 @pytest.mark.skipif(resident_mb() is None, reason="resident memory is read from /proc/self/statm")
 def test_a_memory_budget_stops_it() -> None:
     """2^16 states at g = 0: the kernel's state rows, table and open list grow by megabytes. (The
     kernel, its first memory reading included, is loaded and the arrays it reads are built first:
     they count against the budget too.)"""
-    task = toggles(16)
-    gen = SuccessorGenerator(task)
-    packed_task(task, gen)
-    uniform_cost(task, SearchBudget(max_expansions=1, max_memory_mb=1000), gen)
-    r = uniform_cost(task, SearchBudget(max_memory_mb=1), gen)
-    assert (r.status, r.stopped_by, r.plan) == ("limit", "max_memory_mb", None)
-    assert 0 < r.expanded < 2 ** 16
+    out = subprocess.run([sys.executable, "-c", _MEMORY_BUDGET, str(Path(__file__).parent)], capture_output=True,
+                         text=True, timeout=120, check=True).stdout
+    status, stopped_by, plan, expanded = json.loads(out)
+    assert (status, stopped_by, plan) == ("limit", "max_memory_mb", None)
+    assert 0 < expanded < 2 ** 16
