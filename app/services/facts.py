@@ -42,18 +42,30 @@ def cached(session: Session, key: Hashable, compute: Callable[[], T]) -> T:
         return cache.setdefault(key, value)  # type: ignore[no-any-return]
 
 
+#: Per engine, at most this many `remember`ed entries (one per participant and per assignment a
+#: process served, a few hundred bytes each); past it the oldest go. A forgotten participant's
+#: next step takes the two-statement way, which remembers them again.
+MAX_REMEMBERED = 100_000
+_REMEMBERED: WeakKeyDictionary[Engine, dict[Hashable, Any]] = WeakKeyDictionary()
+
+
 def known(engine: Engine, key: Hashable) -> Any | None:
-    """What `cached` holds for `key` on `engine`, or None: for a caller that has no session to
-    load it with (`app.db_direct`); it takes the full way, which loads it."""
+    """What `cached` or `remember` holds for `key` on `engine`, or None: for a caller that has no
+    session to load it with (`app.db_direct`); it takes the full way, which loads it."""
     with _GUARD:
-        return _CACHES.get(engine, {}).get(key)
+        found = _CACHES.get(engine, {}).get(key)
+        return found if found is not None else _REMEMBERED.get(engine, {}).get(key)
 
 
 def remember(engine: Engine, key: Hashable, value: Any) -> None:
     """Keep `value` for `key` on `engine`: something that never changes, read by a caller that
-    queried it anyway (`app.services.hot_path`)."""
+    queried it anyway (`app.services.hot_path`); the oldest entry goes past `MAX_REMEMBERED`."""
     with _GUARD:
-        _CACHES.setdefault(engine, {}).setdefault(key, value)
+        kept = _REMEMBERED.setdefault(engine, {})
+        if key not in kept:
+            if len(kept) >= MAX_REMEMBERED:
+                del kept[next(iter(kept))]  # dicts keep insertion order: the oldest
+            kept[key] = value
 
 
 @dataclass(frozen=True)

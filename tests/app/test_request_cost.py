@@ -21,6 +21,7 @@ from webtest_support import OnPlan
 from app.clock import utcnow
 from app.config import Settings
 from app.models import Label, PlanSlot, StepShown
+from app.services import facts
 
 JSON = {"Accept": "application/json"}
 TRANSACTION = {"BEGIN IMMEDIATE", "COMMIT", "ROLLBACK"}
@@ -82,6 +83,26 @@ def test_shown_and_label_take_one_statement_each_once_the_participant_is_known(
         label = s.scalar(select(Label))
         shown = s.scalar(select(StepShown).where(StepShown.step == 2))
         assert (label.step, label.value, label.changes, label.shown_at) == (2, 1, 0, shown.first_shown_at)
+
+
+def test_the_server_remembers_a_bounded_number_of_participants_and_a_forgotten_one_still_labels(
+        on_first_plan: OnPlan, client: TestClient, engine, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    _, plan, token, key = on_first_plan
+    form = {"csrf": token, "plan": key}
+    monkeypatch.setattr(facts, "MAX_REMEMBERED", 2)
+    client.post(f"{plan.url.path}/shown", data=form | {"step": "1"}, headers=JSON)  # remembered (2 entries)
+    app_engine = client.app.state.engine  # type: ignore[attr-defined]
+    for n in range(2):  # two other entries push this participant's out
+        facts.remember(app_engine, ("someone", n), n)
+    with statements(client) as sent:  # forgotten: read again, then the write
+        r = client.post(f"{plan.url.path}/labels", data=form | {"step": "1", "value": "0"}, headers=JSON)
+    assert r.status_code == 200 and r.json()["saved"] and len(sent) == 2, sent
+    assert len(facts._REMEMBERED[app_engine]) == 2
+    with statements(client) as sent:  # and remembered again
+        r = client.post(f"{plan.url.path}/labels", data=form | {"step": "1", "value": "1"}, headers=JSON)
+    assert r.status_code == 200 and r.json() == {"step": 1, "value": 1, "saved": True} and len(sent) == 1, sent
+    with Session(engine) as s:
+        assert [(x.step, x.value, x.changes) for x in s.scalars(select(Label))] == [(1, 1, 1)]
 
 
 def test_a_known_participant_writing_to_someone_elses_plan_is_refused_and_nothing_changes(
