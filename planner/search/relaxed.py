@@ -5,7 +5,17 @@
   kept only actions whose static preconditions hold initially, hence in every reachable state;
 - only goal-relevant actions are kept (backward from the goal: an action is relevant when it adds
   a relevant atom; its preconditions become relevant). Irrelevant actions can neither lower the
-  h^max of the goal nor appear in an LM-cut landmark.
+  h^max of the goal nor appear in an LM-cut landmark;
+- an action's effects that are among its own preconditions are dropped (they never lower an
+  atom's h^max: the atom already costs no more than the action's preconditions), and so is an
+  action left with no effect; Fast Downward's relaxation has neither, its SAS+ translation keeps
+  them as prevail conditions. LM-cut can only grow by it (fewer actions in each cut), rarely
+  does: 3 of 300 states on a hiking random walk, none on the IPC instances of ../shared/ipc;
+- actions with the same preconditions and effects are one relaxed action at their cheapest
+  cost (the dearer copies are never needed in h^max and never in a cut once the cheapest one is
+  free). Hiking's ground actions are mostly such copies: a car driven to where it stands, driver
+  and passenger swapped: 5,310 ground actions, 2,143 relaxed ones, and every LM-cut evaluation
+  walks the relaxed actions several times, so it became 2.5 times as cheap there.
 Two artificial atoms are added: TRUE (in every state, precondition of actions that have no
 other) and GOAL (added by a zero-cost goal action whose preconditions are the goal atoms).
 
@@ -51,13 +61,23 @@ class RelaxedTask:
         self.unsolvable = bool(task.goal_pos & ~fluent & ~static_true)
         goal_atoms = list(iter_bits(task.goal_pos & fluent))
 
-        candidates: list[tuple[list[int], list[int], int]] = []
+        # One candidate per distinct (fluent preconditions, new effects), at the cheapest cost.
+        cheapest: dict[tuple[int, int], int] = {}
         for i, a in enumerate(task.actions):
             if not i & CHECK_EVERY:
                 check_deadline(deadline)
             if a.pre_pos & ~fluent & ~static_true:
                 continue  # a static precondition that never holds: the action never applies
-            candidates.append((list(iter_bits(a.pre_pos & fluent)), list(iter_bits(a.add)), a.cost))
+            pre_bits = a.pre_pos & fluent
+            new_bits = a.add & ~pre_bits
+            if not new_bits:
+                continue  # adds nothing it did not require: useless once deletes are ignored
+            key = (pre_bits, new_bits)
+            known = cheapest.get(key)
+            if known is None or a.cost < known:
+                cheapest[key] = a.cost
+        candidates: list[tuple[list[int], list[int], int]] = [
+            (list(iter_bits(pre_bits)), list(iter_bits(new_bits)), c) for (pre_bits, new_bits), c in cheapest.items()]
 
         achievers: dict[int, list[int]] = {}
         for k, (_, add, _) in enumerate(candidates):
