@@ -61,23 +61,23 @@ class RelaxedTask:
         self.unsolvable = bool(task.goal_pos & ~fluent & ~static_true)
         goal_atoms = list(iter_bits(task.goal_pos & fluent))
 
-        # One candidate per distinct (fluent preconditions, new effects), at the cheapest cost.
-        cheapest: dict[tuple[int, int], int] = {}
+        # One candidate per distinct (fluent preconditions, new effects), at the cheapest cost;
+        # keyed by the atoms' indices, not the bitsets (a wide int's hash costs its width).
+        cheapest: dict[tuple[tuple[int, ...], tuple[int, ...]], int] = {}
         for i, a in enumerate(task.actions):
             if not i & CHECK_EVERY:
                 check_deadline(deadline)
             if a.pre_pos & ~fluent & ~static_true:
                 continue  # a static precondition that never holds: the action never applies
-            pre_bits = a.pre_pos & fluent
-            new_bits = a.add & ~pre_bits
-            if not new_bits:
+            pre = tuple(iter_bits(a.pre_pos & fluent))
+            new = tuple(q for q in iter_bits(a.add) if q not in pre)
+            if not new:
                 continue  # adds nothing it did not require: useless once deletes are ignored
-            key = (pre_bits, new_bits)
-            known = cheapest.get(key)
+            known = cheapest.get((pre, new))
             if known is None or a.cost < known:
-                cheapest[key] = a.cost
+                cheapest[pre, new] = a.cost
         candidates: list[tuple[list[int], list[int], int]] = [
-            (list(iter_bits(pre_bits)), list(iter_bits(new_bits)), c) for (pre_bits, new_bits), c in cheapest.items()]
+            (list(pre), list(new), c) for (pre, new), c in cheapest.items()]
 
         achievers: dict[int, list[int]] = {}
         for k, (_, add, _) in enumerate(candidates):
