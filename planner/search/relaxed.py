@@ -8,14 +8,17 @@
   h^max of the goal nor appear in an LM-cut landmark;
 - an action's effects that are among its own preconditions are dropped (they never lower an
   atom's h^max: the atom already costs no more than the action's preconditions), and so is an
-  action left with no effect; Fast Downward's relaxation has neither, its SAS+ translation keeps
-  them as prevail conditions. LM-cut can only grow by it (fewer actions in each cut), rarely
-  does: 3 of 300 states on a hiking random walk, none on the IPC instances of ../shared/ipc;
+  action left with no effect. Fast Downward's relaxation has neither: its SAS+ translation turns
+  such effects into prevail conditions and drops the operators left without effects (on hiking
+  testing-3-4-3 it keeps 3,582 of our 5,310 ground actions, as many as have an effect left).
+  The optimal relaxed cost is unchanged, so LM-cut stays admissible; its value moved on 3 of
+  301 states of a hiking random walk (up each time), on none of 300-state walks through every
+  ../shared/ipc instance;
 - actions with the same preconditions and effects are one relaxed action at their cheapest
   cost (the dearer copies are never needed in h^max and never in a cut once the cheapest one is
   free). Hiking's ground actions are mostly such copies: a car driven to where it stands, driver
   and passenger swapped: 5,310 ground actions, 2,143 relaxed ones, and every LM-cut evaluation
-  walks the relaxed actions several times, so it became 2.5 times as cheap there.
+  walks the relaxed actions several times: 0.82 ms per evaluation there before, 0.33 ms after.
 Two artificial atoms are added: TRUE (in every state, precondition of actions that have no
 other) and GOAL (added by a zero-cost goal action whose preconditions are the goal atoms).
 

@@ -1,8 +1,9 @@
 """The delete relaxation LM-cut and h^max work on: one relaxed action per distinct (preconditions,
 new effects), at the cheapest cost, and none that only re-adds what it requires. Hiking's
 ground actions are mostly such copies (a car driven to where it stands; driver and passenger
-swapped), and every LM-cut evaluation walks all relaxed actions: without the merge it cost
-2.5 times as much there (bench/planner.py --corpus)."""
+swapped), and every LM-cut evaluation walks all relaxed actions: without the merge one cost
+0.82 ms there instead of 0.33 ms, and bench/planner.py --corpus put Fast Downward 3.6x faster
+on it instead of 1.0x."""
 
 from __future__ import annotations
 
