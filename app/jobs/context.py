@@ -103,7 +103,11 @@ class TaskContext:
     # -- called by the watcher ---------------------------------------------------------------
 
     def cancel(self) -> None:
-        """Mark cancelled; interrupt the task if it is inside `interruptible()`."""
+        """Mark cancelled; interrupt the task if it is inside `interruptible()`.
+
+        The watcher calls it again on every poll until the task has stopped: CPython drops an
+        exception raised while the thread runs a weakref callback or a `__del__` (it goes to
+        `sys.unraisablehook`), so one delivery can be lost, and the next one is not."""
         self._cancelled.set()
         with self._lock:
             if self._interruptible and self._thread_id is not None:

@@ -129,8 +129,8 @@ def _watch(session_factory: sessionmaker[Session], ctx: TaskContext, task_id: in
             if progress is not None or lines or now - last_beat >= HEARTBEAT_SECONDS:
                 _write_progress(session_factory, ctx, task_id, progress, lines)
                 last_beat = now
-            if not ctx.cancelled and cancel_requested(session_factory, ctx.job_id):
-                ctx.cancel()
+            if ctx.cancelled or cancel_requested(session_factory, ctx.job_id):
+                ctx.cancel()  # again on every poll: a delivery can be lost (TaskContext.cancel)
         except Exception:  # a busy database must not kill the task: try again next tick
             continue
     progress, lines = ctx.take_updates()

@@ -73,6 +73,27 @@ def test_cancel_stops_a_running_task_within_two_seconds_and_keeps_its_partial_re
     assert partial["cancelled"] is True and 0 < partial["done"] < 400
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_cancel_dropped_inside_a_weakref_callback_is_delivered_again(factory, sqlite_settings) -> None:
+    """CPython drops an exception raised in a weakref callback or `__del__` (a garbage collection
+    can run one at any bytecode of a search): the first cancel is lost there, and the task must
+    still stop within seconds, not run on to its end (20 s)."""
+    job = _start(factory, sqlite_settings, backend="worker", steps=400, tick=0.05, swallow=True)
+    ref = next_queued(factory, backend="worker")
+    assert ref is not None
+    runner = threading.Thread(target=execute_task, args=(factory, ref.task_id), kwargs={"worker": "test:1"})
+    runner.start()
+    wait_for(lambda: _task(factory, ref.task_id).progress > 0.01, what="progress in the database")
+    asked = time.monotonic()
+    with factory() as session:
+        cancel_job(session, job_id=job.id)
+    runner.join(25)
+    assert not runner.is_alive() and time.monotonic() - asked < 3.0
+    with factory() as session:
+        partial = get_job(session, job_id=job.id).result["tasks"][ref.key]  # type: ignore[index]
+    assert partial["cancelled"] is True and 0 < partial["done"] < 400
+
+
 def test_a_cancel_that_lands_inside_a_compiled_kernel_is_still_a_cancel() -> None:
     """A cancel delivered while numba code runs surfaces as CPython's "returned a result with an
     exception set" SystemError (seen cancelling a generation in the browser test): it must end the
