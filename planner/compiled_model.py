@@ -11,8 +11,9 @@ Exactness, and why it holds (the test compares against scikit-learn on random fe
   `float32(x[f]) <= threshold` (threshold kept in float64; NaN follows `missing_go_to_left`).
   All trees of a model are laid out in one node array whose leaves point to themselves; a
   compiled (numba) descent makes the same float32 cast and the same comparison (the forest
-  kernel compares in float32 against the largest float32 <= threshold, which decides the same),
-  so leaf indices, hence leaf values, are identical. Compiled, one row through a 100-tree forest costs
+  kernel compares against the largest float32 <= threshold, which decides the same, as
+  order-preserving integer keys of the float32 bits: see `_forest_row`), so leaf indices,
+  hence leaf values, are identical. Compiled, one row through a 100-tree forest costs
   microseconds, where a vectorised numpy descent costs a fixed ~20 us per tree level and call.
 - RandomForest: scikit-learn adds the tree predictions into a zero vector in estimator order and
   divides by the tree count; the kernel adds in the same order and divides once, so the floats
@@ -70,9 +71,9 @@ class CompiledModel:
     #: Per block of `FOREST_BLOCK` consecutive trees, the deepest leaf depth among them: how many
     #: steps the interleaved descent takes (a leaf's children are itself, so extra steps stay put).
     block_depth: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    #: Trees in preorder (left child = node + 1), one int64 per node: low half the float32 bits
-    #: of the largest float32 <= threshold (-inf at leaves), high half `right << compact_shift | feature`
-    #: (a leaf's right is itself). 8 bytes per node instead of 20 in three arrays: the search
+    #: Trees in preorder (left child = node + 1), one int64 per node: low half the order key
+    #: (`_order_key`) of the largest float32 <= threshold (-inf at leaves; -0.0 stored as 0.0), high
+    #: half `right << compact_shift | feature` (a leaf's right is itself). 8 bytes per node instead of 20 in three arrays: the search
     #: calls the forest between long stretches of Python, so most steps miss the cache and
     #: the bytes a step touches are what it costs.
     compact: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -101,8 +102,8 @@ class CompiledModel:
 
     def forest_arguments(self) -> tuple:
         """What `forest_evaluator` passes after the rows; made once per caller, not per call."""
-        return (self.compact.view(np.float32), self.compact.view(np.int32), self.compact_value,
-                self.threshold, self.value, self.roots, self.block_depth, self.compact_shift, self.packed)
+        return (self.compact.view(np.int32), self.compact_value, self.threshold, self.value, self.roots,
+                self.block_depth, self.compact_shift, self.packed)
 
     def forest_evaluator(self) -> Callable[[np.ndarray], np.ndarray]:
         """A function of C-contiguous float64 rows giving the forest mean, with the model's
@@ -302,9 +303,12 @@ def _compact(left: np.ndarray, right: np.ndarray, feature: np.ndarray, threshold
     t32[up] = np.nextafter(t32[up], np.float32(-np.inf))
     is_leaf = leaf[order]
     t32[is_leaf] = -np.inf  # no finite x is <= -inf: a leaf always steps "right", to itself
+    t32[t32 == 0] = 0.0  # -0.0 -> 0.0: same float, and the key order below needs one zero
     nxt = np.where(is_leaf, np.arange(count), new[right[order]])
     high = (nxt.astype(np.int64) << shift) | np.where(is_leaf, 0, feature[order]).astype(np.int64)
-    compact = (high << 32) | t32.view(np.uint32).astype(np.int64)
+    bits = t32.view(np.int32).astype(np.int64)
+    keys = (bits ^ ((bits >> 31) & 0x7FFF_FFFF)).astype(np.int32)  # `_order_key`, vectorised
+    compact = (high << 32) | keys.view(np.uint32).astype(np.int64)
     return np.ascontiguousarray(compact), np.ascontiguousarray(value[order])
 
 
@@ -333,48 +337,63 @@ def _tree_values(X, packed, threshold, value, roots):  # pragma: no cover - comp
 
 
 @njit(cache=True, inline="always")
-def _step(node, x, thresholds, links, shift):  # pragma: no cover - compiled
-    """One branch-free descent step in `compact` nodes: right iff float32(x[f]) > t32, else node + 1."""
-    link = links[2 * node + 1]
-    go_right = np.int64(x[link & ((1 << shift) - 1)] > thresholds[2 * node])
-    return node + 1 + go_right * ((link >> shift) - node - 1)
+def _order_key(v):  # pragma: no cover - compiled
+    """An int64 that orders as the float32 `v` does (not NaN): its bits, negatives' magnitude bits
+    flipped. -0.0 gets -1, below 0.0's 0 and above every negative float's key; thresholds
+    never hold -0.0 (`_compact`), so -0.0 and 0.0 compare alike against every threshold."""
+    bits = np.int64(np.float32(v).view(np.int32))
+    return bits ^ ((bits >> 31) & 0x7FFF_FFFF)
+
+
+@njit(cache=True, inline="always")
+def _step(node, keys, nodes, shift):  # pragma: no cover - compiled
+    """One branch-free descent step in `compact` nodes: right iff key(float32(x[f])) > key(t32),
+    else node + 1.
+
+    The comparison is the sign of a difference of keys, as a mask, not a float compare: LLVM
+    turns a select on a compare of loaded values into a branch (it expects the loads to be slow),
+    and a branch on a tree's split mispredicts about every other step (perf: 3.5x the time).
+    Keys are int32 values held in int64, so the difference cannot overflow."""
+    link = np.int64(nodes[2 * node + 1])
+    mask = (np.int64(nodes[2 * node]) - keys[link & ((1 << shift) - 1)]) >> 63
+    return node + 1 + (((link >> shift) - node - 1) & mask)
 
 
 @njit(cache=True)
-def _forest_mean(X, thresholds, links, compact_value, threshold, value, roots, block_depth, shift,
+def _forest_mean(X, nodes, compact_value, threshold, value, roots, block_depth, shift,
                  packed):  # pragma: no cover - compiled
     """scikit-learn's forest mean: a zero, plus each tree's prediction in estimator order, / count.
 
     Eight consecutive trees are descended at once, each step branch-free, for the block's
     deepest leaf's number of steps: the eight descents are independent, so the CPU overlaps
     their loads instead of waiting on one chain of dependent loads and mispredicted branches.
-    A leaf steps to itself, so a descent that reached its leaf stays there. `thresholds` and
-    `links` are the float32 and int32 views of `compact` (a node's two halves share a cache
-    line). Each row's features are cast to float32 once, as scikit-learn casts its input, and
-    the leaf values are added in estimator order, so the sum is the same float. Rows with a
-    NaN or an infinity take the one-tree-at-a-time `_leaf` path on the float64 thresholds,
-    which follows `missing_go_to_left`.
+    A leaf steps to itself, so a descent that reached its leaf stays there. `nodes` is the
+    int32 view of `compact` (a node's two halves share a cache line). Each row's features are
+    cast to float32 once, as scikit-learn casts its input, and the leaf values are added in
+    estimator order, so the sum is the same float. Rows with a NaN or an infinity take the
+    one-tree-at-a-time `_leaf` path on the float64 thresholds, which follows `missing_go_to_left`.
     """
     out = np.empty(X.shape[0])
-    x = np.empty(X.shape[1], dtype=np.float32)
+    keys = np.empty(X.shape[1], dtype=np.int64)
     for i in range(X.shape[0]):
-        out[i] = _forest_row(X[i], x, thresholds, links, compact_value, threshold, value, roots, block_depth,
-                             shift, packed)
+        out[i] = _forest_row(X[i], keys, nodes, compact_value, threshold, value, roots, block_depth, shift,
+                             packed)
     return out
 
 
 @njit(cache=True, inline="always")
-def _forest_row(row, x, thresholds, links, compact_value, threshold, value, roots, block_depth, shift,
+def _forest_row(row, keys, nodes, compact_value, threshold, value, roots, block_depth, shift,
                 packed):  # pragma: no cover - compiled
-    """`_forest_mean` of one float64 row, `x` a float32 scratch row of the same width: what the
-    compiled search calls (it allocates nothing, so the search's kernel runs without numba's
-    reference counting)."""
+    """`_forest_mean` of one float64 row, `keys` an int64 scratch row of the same width (the
+    float32 features' order keys): what the compiled search calls (it allocates nothing, so the
+    search's kernel runs without numba's reference counting)."""
     n_trees = roots.shape[0]
     blocks = block_depth.shape[0]
     finite = True
     for f in range(row.shape[0]):
-        x[f] = np.float32(row[f])
-        finite &= np.isfinite(x[f])
+        v = np.float32(row[f])
+        finite &= np.isfinite(v)
+        keys[f] = _order_key(v)
     total = 0.0
     if not finite:
         for t in range(n_trees):
@@ -391,14 +410,14 @@ def _forest_row(row, x, thresholds, links, compact_value, threshold, value, root
         n6 = roots[t + 6]
         n7 = roots[t + 7]
         for _ in range(block_depth[b]):
-            n0 = _step(n0, x, thresholds, links, shift)
-            n1 = _step(n1, x, thresholds, links, shift)
-            n2 = _step(n2, x, thresholds, links, shift)
-            n3 = _step(n3, x, thresholds, links, shift)
-            n4 = _step(n4, x, thresholds, links, shift)
-            n5 = _step(n5, x, thresholds, links, shift)
-            n6 = _step(n6, x, thresholds, links, shift)
-            n7 = _step(n7, x, thresholds, links, shift)
+            n0 = _step(n0, keys, nodes, shift)
+            n1 = _step(n1, keys, nodes, shift)
+            n2 = _step(n2, keys, nodes, shift)
+            n3 = _step(n3, keys, nodes, shift)
+            n4 = _step(n4, keys, nodes, shift)
+            n5 = _step(n5, keys, nodes, shift)
+            n6 = _step(n6, keys, nodes, shift)
+            n7 = _step(n7, keys, nodes, shift)
         total += compact_value[n0]
         total += compact_value[n1]
         total += compact_value[n2]
@@ -409,8 +428,8 @@ def _forest_row(row, x, thresholds, links, compact_value, threshold, value, root
         total += compact_value[n7]
     for t in range(8 * blocks, n_trees):
         n = roots[t]
-        while (links[2 * n + 1] >> shift) != n:
-            n = _step(n, x, thresholds, links, shift)
+        while (nodes[2 * n + 1] >> shift) != n:
+            n = _step(n, keys, nodes, shift)
         total += compact_value[n]
     return total / n_trees
 

@@ -186,10 +186,10 @@ class CompiledSearch:
         self.b0, self.b1, self.b2 = bounds
         self.grids = model.cell_grid_starts()
         # scratch rows, so that the kernel allocates nothing: two robot and two M_H state rows, a
-        # feature row and its float32 cast
+        # feature row and its float32 casts' order keys (planner.compiled_model._forest_row)
         self.scratch = np.zeros((4, width), dtype=np.uint64)
         self.scratch_features = np.zeros(3, dtype=np.float64)
-        self.scratch_features32 = np.zeros(3, dtype=np.float32)
+        self.scratch_keys = np.zeros(3, dtype=np.int64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.need = np.zeros(N_RESOURCES, dtype=np.int64)
         # hash tables (numba's typed dictionaries cost seconds to set up in every process), each
@@ -331,7 +331,7 @@ class CompiledSearch:
             self.e_action_start, self.e_action, self.e_link_start, self.e_link, self.e_action_of,
             self.e_link_of, self.e_states, self.e_lengths, COMPOSITE_TIE_TOLERANCE,
             self.b0, self.b1, self.b2, self.grids, self.cache_keys, self.cache_values, self.forest,
-            self.scratch_features, self.scratch_features32,
+            self.scratch_features, self.scratch_keys,
             self.c_node, self.c_nodes, self.c_index, self.c_values)
 
     def run(self, *, max_nodes: int | None, max_solutions: int | None, deadline: float | None,
@@ -591,8 +591,8 @@ def _cell_index(bounds, grid, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
-def _score(da, dc, ds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters, row64, row32, f_thresholds,
-           f_links, f_compact_value, f_threshold, f_value, f_roots, f_block_depth, f_shift, f_packed):  # pragma: no cover - compiled
+def _score(da, dc, ds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters, row64, row_keys, f_nodes,
+           f_compact_value, f_threshold, f_value, f_roots, f_block_depth, f_shift, f_packed):  # pragma: no cover - compiled
     """Exp per tree cell (`_Scorer.key`), evaluated on a miss as `_Scorer.fill` does. The model's
     arrays come one by one (`CompiledModel.forest_arguments`, unpacked once per kernel call):
     taking an array out of a tuple costs an atomic reference count, and this runs per child."""
@@ -606,8 +606,8 @@ def _score(da, dc, ds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counter
     row64[0] = da
     row64[1] = dc
     row64[2] = ds
-    v = _forest_row(row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
-                    f_block_depth, f_shift, f_packed)
+    v = _forest_row(row64, row_keys, f_nodes, f_compact_value, f_threshold, f_value, f_roots, f_block_depth,
+                    f_shift, f_packed)
     cache_keys[slot] = code
     cache_values[slot] = v
     counters[C_CACHED] += 1
@@ -622,7 +622,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
             n_parent, n_action, n_mid, n_g, n_depth, n_link_start, flat_links, heap_h, heap_id,
             link_mark, step_mark, link_list, action_mark, action_list, producer_mark, producer,
             e_action_start, e_action, e_link_start, e_link, e_action_of, e_link_of, e_states,
-            e_lengths, tol, b0, b1, b2, grids, cache_keys, cache_values, forest, scratch_features, scratch_features32,
+            e_lengths, tol, b0, b1, b2, grids, cache_keys, cache_values, forest, scratch_features, scratch_keys,
             c_node, c_nodes, c_index, c_values):  # pragma: no cover - compiled
     """Expand nodes until the open list empties, a budget stops, an array must grow or the slice
     ends (see the module docstring).
@@ -639,11 +639,10 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
     (h_static, h_pre, h_neg, h_del, h_add, h_cost, h_cid, hpre_start, hpre, hg, hp_state, hp_action, hs_index,
      heap_cost, heap_counter, heap_state, h_action_start, h_action, h_link_start, h_link, h_state_start,
      h_state, summary_mark, link_table, link_values, _n_atoms, _vocabulary, init_producer) = human
-    (f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots, f_block_depth, f_shift,
-     f_packed) = forest
+    f_nodes, f_compact_value, f_threshold, f_value, f_roots, f_block_depth, f_shift, f_packed = forest
     g0, g1, g2 = grids
     row64 = scratch_features
-    row32 = scratch_features32
+    row_keys = scratch_keys
     na = max(1, n_atoms)
     while counters[C_HEAP] > 0:
         if counters[C_NODES] >= slice_end:
@@ -756,7 +755,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                     bda, bdc, bds = da, dc, ds
                     limit = composite - tol
             score = _score(bda, bdc, bds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters,
-                           row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                           row64, row_keys, f_nodes, f_compact_value, f_threshold, f_value, f_roots,
                            f_block_depth, f_shift, f_packed)
             k = counters[C_CANDIDATES]
             c_node[k] = top
@@ -806,7 +805,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
             hs = s_human[e]
             if hs < 0:  # M_H cannot reach the state: UNREACHABLE_FEATURES
                 h = _score(1.0, 1.0, 1.0, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters,
-                           row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                           row64, row_keys, f_nodes, f_compact_value, f_threshold, f_value, f_roots,
                            f_block_depth, f_shift, f_packed)
             else:
                 child_actions = n_actions + (1 if action_mark[cid] != stamp else 0)
@@ -843,7 +842,7 @@ def _kernel(slice_end, max_solutions, stream, deadline, t_start, max_cost, root_
                     total += _pair(words, cmid, h_state[s0 + depth])
                 ds = total / n_long
                 h = _score(da, dc, ds, b0, b1, b2, g0, g1, g2, cache_keys, cache_values, counters,
-                           row64, row32, f_thresholds, f_links, f_compact_value, f_threshold, f_value, f_roots,
+                           row64, row_keys, f_nodes, f_compact_value, f_threshold, f_value, f_roots,
                            f_block_depth, f_shift, f_packed)
             n_parent[node] = top
             n_action[node] = a

@@ -83,6 +83,26 @@ def test_nan_follows_the_trees_missing_value_rule() -> None:
     assert np.array_equal(compile_model(est).predict(probe), est.predict(probe))
 
 
+def test_forest_kernel_orders_negative_and_zero_features_as_floats() -> None:
+    """The forest kernel compares integer keys of the float32 bits, not floats: negative values
+    (whose raw bits order backwards), -0.0 against 0.0 and thresholds at or next to zero must
+    still go the way scikit-learn's float compare sends them."""
+    rng = np.random.default_rng(7)
+    X = rng.uniform(-1.0, 1.0, (300, 3))
+    X[::3] = np.round(X[::3] * 4) / 4  # repeated values around zero: splits next to 0.0
+    X[::5, 0] = -0.0
+    X[::7, 1] = np.float32(-1e-38)  # a subnormal float32
+    y = X[:, 0] - 0.5 * X[:, 1] + 0.25 * X[:, 2] + rng.normal(0, 0.05, 300)
+    est = RandomForestRegressor(n_estimators=20, random_state=0).fit(X, y)
+    compiled = compile_model(est)
+    t = compiled.threshold[np.isfinite(compiled.threshold)]
+    assert (t < 0).any() and (t > 0).any()
+    specials = np.array([0.0, -0.0, 1e-45, -1e-45, 1e-38, -1e-38, np.float32(-1e-38)])
+    probe = np.concatenate([_probe(X, compiled.threshold, seed=3), rng.choice(specials, size=(500, 3)),
+                            rng.choice(np.concatenate([specials, t, -t]), size=(2000, 3))])
+    assert np.array_equal(compiled.predict(probe), est.predict(probe))
+
+
 def test_unsupported_or_unfitted_models_are_refused() -> None:
     X, y = _training_set()
     with pytest.raises(ModelError, match="cannot compile a SVR"):
