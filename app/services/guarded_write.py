@@ -6,8 +6,8 @@ the database is a condition SQL can state, except the lease length, which comes 
 participant's study version and phase; those never change once the participant consented, and
 an assignment's plan never changes either. So once `hot_path.target` has served a participant,
 this process remembers their version and phase and the assignment's plan (`app.services.facts`),
-and their next "shown" or label is one `INSERT ... SELECT ... WHERE <the same checks> ON CONFLICT
-...`: it writes exactly when `hot_path.target` would have let the write through, and returns no
+and their next "shown" or label is one `INSERT ... SELECT ... WHERE <step_rules.RULES> ON CONFLICT
+...` (the rules `hot_path.target` checks in Python, compiled from the same list): it writes exactly when `hot_path.target` would have let the write through, and returns no
 row otherwise (a lease due, a lapsed or submitted plan, another stage, someone else's assignment,
 another plan's form, a step not shown yet), having written nothing; the caller then takes the
 two-statement path, which takes the full way where needed. The plan key and step are checked
@@ -17,47 +17,33 @@ so its answers (and their order: "not yours" before "wrong plan") stay those of 
 
 from __future__ import annotations
 
-from datetime import datetime, timedelta
+from datetime import datetime
 
-from sqlalchemy import Integer, SmallInteger, String, and_, bindparam, exists, literal, or_, select
+from sqlalchemy import Integer, SmallInteger, String, and_, bindparam, literal, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.sql import ColumnElement
 
 from app.db_direct import DirectConnection, DirectStatement
-from app.models import Assignment, Label, Participant, Plan, PlanSlot, StepShown, Study
-from app.services import hot_path
-from app.services.assignment import RENEW_SLACK, AssignmentRules
+from app.models import Assignment, Label, Participant, StepShown, Study
+from app.services import hot_path, step_rules
 from app.services.facts import PlanFacts, VersionFacts, known
 
-_STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _PLANS, _SHOWN = (
-    model.__table__.c for model in (Study, Participant, Assignment, Plan, StepShown))  # type: ignore[attr-defined]
+_STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _SHOWN = (
+    model.__table__.c for model in (Study, Participant, Assignment, StepShown))  # type: ignore[attr-defined]
 _LABELS = Label.__table__.c  # type: ignore[attr-defined]
 
 
 def _writable() -> ColumnElement[bool]:
-    """SQL: what `hot_path.target` checks, for the assignment `:aid` of the participant with
-    session `:token` in study `:slug`, on the plan `:plan_key`, leases renewed after `:renew_before`."""
-    other, slot = Assignment.__table__.alias("other"), PlanSlot.__table__.alias("slot")
-    lapsed, cover = Assignment.__table__.alias("lapsed"), Assignment.__table__.alias("cover")
-    lease_due = select(other.c.id).select_from(other.outerjoin(slot, slot.c.assignment_id == other.c.id)).where(
-        other.c.participant_id == _PARTICIPANTS.id, other.c.status == "active",
-        or_(slot.c.id.is_(None), and_(slot.c.completed_at.is_(None), or_(
-            slot.c.lease_expires_at.is_(None),
-            slot.c.lease_expires_at < bindparam("renew_before", type_=slot.c.lease_expires_at.type)))))
-    uncovered = select(lapsed.c.id).where(
-        lapsed.c.participant_id == _PARTICIPANTS.id, lapsed.c.status == "lapsed",
-        ~exists().where(cover.c.participant_id == lapsed.c.participant_id, cover.c.position == lapsed.c.position,
-                        cover.c.status != "lapsed"))
+    """SQL: `step_rules.RULES` for the assignment `:aid` of the participant with session `:token`
+    in study `:slug`, leases renewed after `:renew_before`. (The form's plan key and step are
+    checked against the remembered plan, in `_params`.)"""
     return and_(_STUDIES.slug == bindparam("slug"), _PARTICIPANTS.session_token == bindparam("token"),
-                _ASSIGNMENTS.id == bindparam("aid", type_=Integer), _PARTICIPANTS.stage == "labelling",
-                _ASSIGNMENTS.status == "active", _PLANS.key == bindparam("plan_key"),
-                ~lease_due.exists(), ~uncovered.exists())
+                _ASSIGNMENTS.id == bindparam("aid", type_=Integer), step_rules.where(_PARTICIPANTS, _ASSIGNMENTS))
 
 
 def _assignment_join():  # type: ignore[no-untyped-def]
     return (Study.__table__.join(Participant.__table__, _PARTICIPANTS.study_id == _STUDIES.id)
-            .join(Assignment.__table__, _ASSIGNMENTS.participant_id == _PARTICIPANTS.id)
-            .join(Plan.__table__, _PLANS.id == _ASSIGNMENTS.plan_id))
+            .join(Assignment.__table__, _ASSIGNMENTS.participant_id == _PARTICIPANTS.id))
 
 
 def _shown(insert):  # type: ignore[no-untyped-def]
@@ -101,9 +87,8 @@ def _params(connection: DirectConnection, *, slug: str, token: str, assignment_i
     plan: PlanFacts | None = known(engine, ("plan", plan_id))
     if version is None or plan is None or plan.key != plan_key or not 1 <= step <= len(plan.steps):
         return None
-    lease = timedelta(minutes=AssignmentRules.of(version, who[1], idle_minutes=idle_minutes).lease_minutes)
-    return {"slug": slug, "token": token, "aid": assignment_id, "plan_key": plan_key, "step": step, "now": now,
-            "renew_before": now + lease - min(RENEW_SLACK, lease / 2)}, plan
+    return {"slug": slug, "token": token, "aid": assignment_id, "step": step, "now": now,
+            "renew_before": hot_path.renew_before(version, who[1], now=now, idle_minutes=idle_minutes)}, plan
 
 
 def record_shown(connection: DirectConnection, **request: object) -> bool:

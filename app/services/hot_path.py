@@ -6,8 +6,8 @@ requests. Through the ORM each cost seven statements and three loaded objects (t
 the lease renewal, the assignments' states, the step's row, the write, BEGIN and COMMIT), and
 building and compiling those statements was most of the server's CPU per request. Here one
 query reads the participant and all their assignments with their slots' leases; when that shows
-the usual case (labelling, the plan active, every position covered, no lease due for renewal)
-the write follows at once: "shown" is one upsert, a label one read and one write. Anything
+the usual case (`app.services.step_rules`: labelling, the plan active, every position covered,
+no lease due for renewal) the write follows at once: "shown" is one upsert, a label one read and one write. Anything
 else (a lease due, a lapsed or completed plan, another stage, an id that is not theirs) returns
 None before anything was written, and the caller takes the full path of `app.services.flow`,
 which handles every case. The statements are built once: SQLAlchemy memoizes a statement
@@ -33,6 +33,7 @@ from sqlalchemy.dialects import postgresql, sqlite
 from app.db_direct import DirectConnection, DirectStatement
 from app.errors import Conflict
 from app.models import Assignment, Label, Participant, PlanSlot, StepShown, Study
+from app.services import step_rules
 from app.services.assignment import RENEW_SLACK, AssignmentRules
 from app.services.facts import PlanFacts, VersionFacts, known, remember
 
@@ -118,6 +119,12 @@ def assignment_key(assignment_id: int) -> tuple[str, int]:
     return ("assignment plan", assignment_id)
 
 
+def renew_before(version: VersionFacts, phase: str, *, now: datetime, idle_minutes: int | None) -> datetime:
+    """A lease ending before this is due for renewal (`step_rules`' `:renew_before`)."""
+    lease = timedelta(minutes=AssignmentRules.of(version, phase, idle_minutes=idle_minutes).lease_minutes)
+    return now + lease - min(RENEW_SLACK, lease / 2)
+
+
 def target(connection: DirectConnection, *, slug: str, token: str, assignment_id: int, now: datetime,
            idle_minutes: int | None) -> Target | None:
     """The assignment, if the short path may write to it now; None sends the caller the full way."""
@@ -128,22 +135,16 @@ def target(connection: DirectConnection, *, slug: str, token: str, assignment_id
     # Never changing once the participant consented: `app.services.guarded_write` uses them.
     remember(connection.engine, participant_key(slug, token), (mine[2], mine[1]))
     remember(connection.engine, assignment_key(assignment_id), mine[4])
-    if mine[0] != "labelling" or mine[6] != "active":
-        return None
     version: VersionFacts | None = known(connection.engine, ("version", mine[2]))
     plan: PlanFacts | None = known(connection.engine, ("plan", mine[4]))
     if version is None or plan is None:
         return None  # the full way loads them
-    rules = AssignmentRules.of(version, mine[1], idle_minutes=idle_minutes)
-    lease = timedelta(minutes=rules.lease_minutes)
-    renew_before = now + lease - min(RENEW_SLACK, lease / 2)
-    positions: dict[int, bool] = {}
-    for _, _, _, _, _, position, status, expires, completed, slot in rows:
-        positions[position] = positions.get(position, False) or status != "lapsed"
-        if status == "active" and (slot is None or (completed is None and (expires is None or expires < renew_before))):
-            return None  # a lease to renew (or a slot gone): `refresh_leases` does that
-    if not all(positions.values()):
-        return None  # a lapsed position awaits its replacement
+    siblings = [({"id": row[3], "position": row[5], "status": row[6]},
+                 {"id": row[9], "lease_expires_at": row[7], "completed_at": row[8]}) for row in rows]
+    mine_row = next(assignment for assignment, _ in siblings if assignment["id"] == assignment_id)
+    if not step_rules.hold({"stage": mine[0]}, mine_row, siblings,
+                           renew_before=renew_before(version, mine[1], now=now, idle_minutes=idle_minutes)):
+        return None  # the full way renews the lease, waits for a replacement, or says what is wrong
     return Target(study_slug=slug, assignment_id=assignment_id, plan=plan)
 
 

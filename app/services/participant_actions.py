@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from app.db import run_write
 from app.db_direct import DirectConnection, run_direct_write
 from app.errors import InvalidInput, StudyUnavailable
-from app.models import MAX_ID, Assignment, Participant, Study, StudyVersion
+from app.models import Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
 from app.services import flow, guarded_write, hot_path
 from app.services.facts import PlanFacts, plan_facts
@@ -27,8 +27,7 @@ from app.services.participant_pages import (
     find_plan_target,
     find_study,
     no_places_page,
-    valid_slug,
-    valid_token,
+    valid_address,
 )
 from app.services.views import Entered, LabelStored, NoPlacesPage, Redirect
 
@@ -114,15 +113,10 @@ def _check_plan_key(plan: PlanFacts, plan_key: str) -> None:
                            "reload the page.")
 
 
-def _valid_address(slug: str, token: str | None, assignment_id: int) -> bool:
-    """Whether the short paths may look the request up at all (else the full way answers it)."""
-    return token is not None and valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID
-
-
 def _short_target(connection: DirectConnection, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                   step: int, now: datetime, idle_minutes: int) -> hot_path.Target | None:
     """The plan form's assignment when `hot_path` can serve it (its key and step checked), else None."""
-    if not _valid_address(slug, token, assignment_id):
+    if not valid_address(slug, token, assignment_id):
         return None
     assert token is not None
     found = hot_path.target(connection, slug=slug, token=token, assignment_id=assignment_id, now=now,
@@ -139,7 +133,7 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
     the plan form, so the labels ticked so far are saved in the same transaction."""
 
     def short(c: DirectConnection) -> Redirect | None:
-        if _valid_address(slug, token, assignment_id) and guarded_write.record_shown(
+        if valid_address(slug, token, assignment_id) and guarded_write.record_shown(
                 c, slug=slug, token=token, assignment_id=assignment_id, plan_key=plan_key, step=step, now=now,
                 idle_minutes=idle_minutes):
             return Redirect(f"/s/{slug}/plans/{assignment_id}?step={step}#step-{step}")
@@ -172,7 +166,7 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
 def save_label(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                step: int, value: int, now: datetime, idle_minutes: int) -> LabelStored:
     def short(c: DirectConnection) -> LabelStored | None:
-        if _valid_address(slug, token, assignment_id):
+        if valid_address(slug, token, assignment_id):
             once = guarded_write.record_label(c, slug=slug, token=token, assignment_id=assignment_id,
                                               plan_key=plan_key, step=step, value=value, now=now,
                                               idle_minutes=idle_minutes)

@@ -277,6 +277,12 @@ def _plan_content(session: Session, plan_id: int, version: VersionFacts) -> _Pla
     return cached(session, ("plan page", plan_id, version.id), load)
 
 
+def valid_address(slug: str, token: str | None, assignment_id: int) -> bool:
+    """Whether a plan form's address (study, session cookie, assignment) can name a row at all:
+    else the long way says what is wrong, and the short ways (`participant_actions`) leave it to it."""
+    return token is not None and valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID
+
+
 def find_plan_target(session: Session, *, slug: str, token: str | None,
                      assignment_id: int) -> tuple[Study, Participant, Assignment]:
     """The study, the participant whose cookie is `token` and their assignment `assignment_id`,
@@ -287,7 +293,7 @@ def find_plan_target(session: Session, *, slug: str, token: str | None,
         .join(Assignment, Assignment.participant_id == Participant.id)
         .where(Study.slug == slug, Participant.session_token == token, Assignment.id == assignment_id)
         .execution_options(populate_existing=True)
-    ).first() if valid_slug(slug) and valid_token(token) and 1 <= assignment_id <= MAX_ID else None
+    ).first() if valid_address(slug, token, assignment_id) else None
     if row is not None:
         return row[0], row[1], row[2]
     study, participant = find_participant(session, slug=slug, token=token)
