@@ -505,8 +505,11 @@ def main() -> int:
     folder = Path(tempfile.mkdtemp(prefix="explicable-load-"))
     url, pg_name = make_database(args.db, folder)
     try:
+        # PYTHONPATH: the server (an installed console script) imports this tree's `app`, not the
+        # one the virtualenv was installed from (a git worktree sharing another checkout's .venv).
         env = {**os.environ, "DATABASE_URL": url, "ENVIRONMENT": "test", "SECRET_KEY": "load-" + "k" * 40,
-               "NEW_PARTICIPANTS_PER_ADDRESS": "0"}
+               "NEW_PARTICIPANTS_PER_ADDRESS": "0",
+               "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}
         package, k, plans = load_study(folder, args.participants)
         cli(env, "db", "upgrade")
         cli(env, "study", "import", str(package))
