@@ -63,15 +63,10 @@ class Settings(BaseSettings):
     # PostgreSQL, where a thread spends much of a request waiting for the server's answers and
     # for commits, so more threads keep the CPU busy (measured with bench/load.py, see the README).
     db_threads: int = Field(default=0, ge=0, le=200)
-    # A request that waited this long for a free database thread, or for admission (below), gets
-    # 503 + Retry-After (the waiting is first come, first served; the old behaviour was a 30 s
+    # A request that waited this long for a free database thread (the one queue, `app.db.Database.run`)
+    # gets 503 + Retry-After (the waiting is first come, first served; the old behaviour was a 30 s
     # pool timeout, then 500).
     db_queue_timeout_seconds: float = Field(default=10.0, gt=0, le=60)
-    # Requests inside the application at once (per server process); the others wait in arrival
-    # order, costing the event loop nothing, so that /healthz (which is never queued) meets a loop
-    # with at most this many requests on it. 0 (the default) means 8 x `db_threads`:
-    # enough to keep every database thread busy (measured with bench/load.py, see the README).
-    requests_in_progress: int = Field(default=0, ge=0, le=10_000)
     # /healthz answers within this long, 503 when the database did not answer in time.
     health_timeout_seconds: float = Field(default=0.8, gt=0, le=10)
     # The whole request body may be at most this many bytes; larger requests get 413.
@@ -96,8 +91,6 @@ class Settings(BaseSettings):
             self.database_url = f"sqlite:///{(DEFAULT_DATA_DIR / 'explicable.db').as_posix()}"
         if not self.db_threads:
             self.db_threads = 2 if self.is_sqlite else 8
-        if not self.requests_in_progress:
-            self.requests_in_progress = 8 * self.db_threads
         if self.environment == "production" and self.secret_key == DEVELOPMENT_SECRET:
             raise ValueError(
                 "SECRET_KEY is the development default; set SECRET_KEY to a long random value "

@@ -6,11 +6,9 @@ participant sees a page that says what happened and what to do; htmx gets a smal
 program asking for JSON gets `{"error": ..., "detail": ...}`. A busy database is a 503 with
 `Retry-After`, a 405 names the allowed methods in `Allow`.
 
-Three small ASGI middlewares wrap everything: `BodyLimit` (413 beyond `max_body_bytes`, counted
-as the body arrives, so a 200 MB form is never read into memory), `SecurityHeaders` (CSP,
-HSTS in production, no-store on participant pages) and `Admission` (at most
-`requests_in_progress` requests in the app at once, the rest queued; /healthz goes past it);
-inside them `StepShortcut` hands a step's "shown" and label POSTs to their route functions
+Two small ASGI middlewares wrap everything: `BodyLimit` (413 beyond `max_body_bytes`, counted
+as the body arrives, so a 200 MB form is never read into memory) and `SecurityHeaders` (CSP,
+HSTS in production, no-store on participant pages); inside them `StepShortcut` hands a step's "shown" and label POSTs to their route functions
 without FastAPI's router.
 """
 
@@ -26,7 +24,6 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.admission import Admission
 from app.config import Settings, get_settings, project_root
 from app.db import Database
 from app.deps import Limits
@@ -212,16 +209,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     loop.register(app)
     app.mount("/static", VersionedStatic(directory=str(project_root() / "static")), name="static")
     app.add_middleware(StepShortcut, on_error=handle_error)
-    app.add_middleware(Admission, limit=settings.requests_in_progress, timeout=settings.db_queue_timeout_seconds,
-                       refuse=_busy)
     app.add_middleware(SecurityHeaders, production=settings.is_production)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     return app
-
-
-async def _busy(scope: Scope) -> Response:
-    """What a request that waited too long for admission gets: the busy database's 503 page."""
-    return await handle_error(Request(scope), DatabaseBusy())
 
 
 def _register_planner_errors(app: FastAPI) -> None:

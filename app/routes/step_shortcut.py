@@ -8,7 +8,7 @@ the event loop spends on one. They take only the `Request` and read their path t
 innermost, matches exactly their two paths for POST and calls the same functions with the same
 `Request`; an `AppError` gets the one error handler's answer, as under FastAPI, and anything else
 propagates to Starlette's server-error middleware, as it would from the route. The middlewares
-outside (body limit, security headers, admission) apply unchanged; every other request, and any
+outside (body limit, security headers) apply unchanged; every other request, and any
 other method on these paths (405 with `Allow`), goes on to FastAPI.
 """
 

@@ -170,7 +170,7 @@ def test_pool_is_sized_to_the_database_threads(settings: Settings, threads: int)
     assert pool.size() == threads and pool._max_overflow == 0  # noqa: SLF001 - what we configured
 
 
-# --- admission: at most N requests in the app, the rest queued, /healthz past the queue ----------
+# --- the one queue: at most `db_threads` requests at the database, the rest wait in order ---------
 
 
 class HeldLanding:
@@ -214,7 +214,7 @@ class HeldLanding:
 
 @pytest.fixture
 def sqlite_only(tmp_path) -> Settings:  # type: ignore[no-untyped-def]
-    """Admission is the same on either database: one is enough."""
+    """The queue is the same on either database: one is enough."""
     from webtest_support import sqlite_settings
 
     from app.migrate import upgrade
@@ -224,9 +224,9 @@ def sqlite_only(tmp_path) -> Settings:  # type: ignore[no-untyped-def]
     return settings
 
 
-def test_requests_beyond_the_limit_wait_their_turn_in_arrival_order_while_healthz_goes_past(
+def test_requests_beyond_the_database_threads_wait_their_turn_in_arrival_order_while_healthz_goes_past(
         sqlite_only: Settings, monkeypatch: pytest.MonkeyPatch) -> None:
-    app = create_app(sqlite_only.model_copy(update={"requests_in_progress": 2}))
+    app = create_app(sqlite_only.model_copy(update={"db_threads": 2}))
     gate = HeldLanding(monkeypatch)
 
     async def scenario() -> tuple[list[int], list[int], int]:
@@ -257,9 +257,9 @@ def test_requests_beyond_the_limit_wait_their_turn_in_arrival_order_while_health
     assert held == [200, 200] and queued == [404, 404, 404]
 
 
-def test_a_request_not_admitted_in_time_gets_a_503_with_retry_after(sqlite_only: Settings,
-                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    app = create_app(sqlite_only.model_copy(update={"requests_in_progress": 1, "db_queue_timeout_seconds": 0.3}))
+def test_a_request_without_a_database_thread_in_time_gets_a_503_with_retry_after(
+        sqlite_only: Settings, monkeypatch: pytest.MonkeyPatch) -> None:
+    app = create_app(sqlite_only.model_copy(update={"db_threads": 1, "db_queue_timeout_seconds": 0.3}))
     gate = HeldLanding(monkeypatch)
 
     async def scenario() -> tuple[httpx2.Response, httpx2.Response, httpx2.Response]:
@@ -279,5 +279,5 @@ def test_a_request_not_admitted_in_time_gets_a_503_with_retry_after(sqlite_only:
     assert refused.status_code == 503 and int(refused.headers["retry-after"]) >= 1
     assert "try again" in refused.json()["detail"]
     assert refused.headers["x-content-type-options"] == "nosniff"
-    assert gate.entered == ["held", "after"], "the refused request never reached the application"
+    assert gate.entered == ["held", "after"], "the refused request never reached the database"
     assert (held.status_code, after.status_code) == (200, 404)
