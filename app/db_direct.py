@@ -165,3 +165,18 @@ def _autocommit_write(engine: Engine, work: Callable[[DirectConnection], T | Non
         finally:
             if not driver.closed:
                 driver.autocommit = False  # as the pool hands connections out
+
+
+def run_direct_read(engine: Engine, work: Callable[[DirectConnection], T | None]) -> T | None:
+    """`work`'s reads on a direct connection, each statement committing itself (no BEGIN, no
+    ROLLBACK: on PostgreSQL two round trips fewer), so each sees what was committed when it
+    started. A database that is locked or unreachable is `DatabaseBusy`."""
+    from sqlalchemy.exc import OperationalError
+
+    try:
+        if engine.dialect.name == "sqlite":  # pysqlite's own transactions are off (`app.db`): autocommit
+            with _checked_out(engine) as fairy:
+                return work(DirectConnection(engine, fairy.driver_connection))
+        return _autocommit_write(engine, work)
+    except OperationalError as error:
+        raise DatabaseBusy() from error

@@ -13,16 +13,18 @@ import re
 from dataclasses import dataclass
 from datetime import datetime
 from functools import lru_cache
+from collections.abc import Sequence
 from typing import Any
 
-from sqlalchemy import and_, select
+from sqlalchemy import Engine, Integer, and_, bindparam, select
 from sqlalchemy.orm import Session
 
 from app.config import project_root
+from app.db_direct import DirectConnection, DirectStatement, run_direct_read
 from app.errors import Forbidden, NoSession, NotFound
 from app.models import MAX_ID, Assignment, Label, Participant, Plan, StepShown, Study, StudyVersion
 from app.services import offer
-from app.services.facts import VersionFacts, cached, version_facts
+from app.services.facts import VersionFacts, cached, known, version_facts
 from app.services.offer import StudyOffer
 from app.services.phase import phase_view
 from app.services.views import (
@@ -46,6 +48,8 @@ from app.services.wording import describe_action, describe_atom, phrase_order, p
 _SLUG = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 # Session tokens are `secrets.token_urlsafe(32)`: 43 URL-safe characters.
 _TOKEN = re.compile(r"[A-Za-z0-9_-]{20,64}")
+_STUDY, _PARTICIPANT, _ASSIGNMENT, _SHOWN, _LABEL = (
+    model.__table__.c for model in (Study, Participant, Assignment, StepShown, Label))  # type: ignore[attr-defined]
 
 
 def valid_slug(slug: str) -> bool:
@@ -144,9 +148,13 @@ def current_url(session: Session, study: Study, participant: Participant) -> str
 
 def progress(session: Session, participant: Participant) -> tuple[Progress, list[int]]:
     """Plans done of plans given, and the positions (in order) that count: one query."""
-    rows = session.execute(
+    return _progress_of(session.execute(
         select(Assignment.position, Assignment.status).where(Assignment.participant_id == participant.id)
-    ).all()
+    ).all())
+
+
+def _progress_of(rows: Sequence[Sequence[Any]]) -> tuple[Progress, list[int]]:
+    """From the participant's assignments' (position, status)."""
     positions = sorted({position for position, status in rows if status != "lapsed"})
     done = {position for position, status in rows if status == "completed"}
     return Progress(total=len(positions), done=len(done)), positions
@@ -303,30 +311,78 @@ def find_plan_target(session: Session, *, slug: str, token: str | None,
 def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: int,
               focus_step: int | None) -> PlanPage | Redirect:
     """The plan page, or a redirect to where the participant really is (a plan already
-    submitted or given to someone else, a later stage)."""
+    submitted or given to someone else, a later stage).
+
+    The usual visit (the participant labelling, the plan active, its version's and plan's facts
+    in this process already) is two Core statements on a direct connection, no transaction
+    (`_plan_page_short`); anything else the ORM way below, which also says what is wrong."""
+    if valid_address(slug, token, assignment_id):
+        assert token is not None
+        bind = session.get_bind()
+        page = run_direct_read(bind if isinstance(bind, Engine) else bind.engine, lambda c: _plan_page_short(
+            c, slug=slug, token=token, assignment_id=assignment_id, focus_step=focus_step))
+        if page is not None:
+            return page
     study, participant, assignment = find_plan_target(session, slug=slug, token=token, assignment_id=assignment_id)
     if assignment.status != "active" or participant.stage != "labelling":
         return Redirect(current_url(session, study, participant))
     version = version_facts(session, participant.study_version_id)
     content = _plan_content(session, assignment.plan_id, version)
-    # Labels exist only for shown steps: one query for both.
-    seen = session.execute(
-        select(StepShown.step, Label.value).select_from(StepShown)
-        .outerjoin(Label, and_(Label.assignment_id == StepShown.assignment_id, Label.step == StepShown.step))
-        .where(StepShown.assignment_id == assignment.id)
-    ).all()
+    seen = session.execute(_SEEN.statement, {"aid": assignment.id}).all()
+    done, positions = progress(session, participant)
+    return _page(study_view(study), version, participant_view(study, participant), assignment.id,
+                 assignment.position, content, seen, done, positions, focus_step)
+
+
+# The participant (by study slug and session cookie) with every assignment: for the plan page.
+_PAGE_TARGET = DirectStatement(
+    select(_STUDY.slug, _STUDY.is_open, _STUDY.current_phase, _PARTICIPANT.id, _PARTICIPANT.session_token,
+           _PARTICIPANT.stage, _PARTICIPANT.phase, _PARTICIPANT.resume_code, _PARTICIPANT.study_version_id,
+           _ASSIGNMENT.id, _ASSIGNMENT.plan_id, _ASSIGNMENT.position, _ASSIGNMENT.status)
+    .select_from(Study.__table__.join(Participant.__table__, _PARTICIPANT.study_id == _STUDY.id)
+                 .join(Assignment.__table__, _ASSIGNMENT.participant_id == _PARTICIPANT.id))
+    .where(_STUDY.slug == bindparam("slug"), _PARTICIPANT.session_token == bindparam("token")))
+# An assignment's shown steps with their labels (labels exist only for shown steps): one query for both.
+_SEEN = DirectStatement(
+    select(_SHOWN.step, _LABEL.value).select_from(StepShown.__table__.outerjoin(
+        Label.__table__, and_(_LABEL.assignment_id == _SHOWN.assignment_id, _LABEL.step == _SHOWN.step)))
+    .where(_SHOWN.assignment_id == bindparam("aid", type_=Integer)))
+
+
+def _plan_page_short(connection: DirectConnection, *, slug: str, token: str, assignment_id: int,
+                     focus_step: int | None) -> PlanPage | None:
+    """The plan page from two statements, or None: the ORM way answers (a redirect, an error,
+    facts this process has not loaded yet)."""
+    rows = connection.execute(_PAGE_TARGET, {"slug": slug, "token": token})
+    mine = next((row for row in rows if row[9] == assignment_id), None)
+    if mine is None or mine[5] != "labelling" or mine[12] != "active":
+        return None
+    version: VersionFacts | None = known(connection.engine, ("version", mine[8]))
+    content: _PlanContent | None = known(connection.engine, ("plan page", mine[10], mine[8])) if version else None
+    if version is None or content is None:
+        return None
+    seen = connection.execute(_SEEN, {"aid": assignment_id})
+    done, positions = _progress_of([(row[11], row[12]) for row in rows])
+    study = StudyView(slug=mine[0], is_open=mine[1], phase=mine[2])
+    participant = ParticipantView(id=mine[3], slug=mine[0], session_token=mine[4], stage=mine[5], phase=mine[6],
+                                  resume_code=mine[7])
+    return _page(study, version, participant, assignment_id, mine[11], content, seen, done, positions, focus_step)
+
+
+def _page(study: StudyView, version: VersionFacts, participant: ParticipantView, assignment_id: int,
+          position: int, content: _PlanContent, seen: Sequence[Sequence[Any]], done: Progress,
+          positions: list[int], focus_step: int | None) -> PlanPage:
     shown = {step for step, _ in seen}
     labels = {step: value for step, value in seen if value is not None}
-    done, positions = progress(session, participant)
     rows = tuple(PlanRow(step=k, action=action, words=words, shown=k in shown, label=labels.get(k),
                          added=added, deleted=deleted)
                  for k, (action, words, added, deleted) in enumerate(content.actions, start=1))
-    base = f"/s/{study.slug}/plans/{assignment.id}"
+    base = f"/s/{study.slug}/plans/{assignment_id}"
     return PlanPage(
-        study=study_view(study), version=version.view, participant=participant_view(study, participant),
-        assignment_id=assignment.id, plan_key=content.key, rows=rows, renderer=content.player["renderer"],
+        study=study, version=version.view, participant=participant,
+        assignment_id=assignment_id, plan_key=content.key, rows=rows, renderer=content.player["renderer"],
         next_unshown=next((r.step for r in rows if not r.shown), None), progress=done,
-        position=positions.index(assignment.position) + 1 if assignment.position in positions else None,
+        position=positions.index(position) + 1 if position in positions else None,
         focus_step=focus_step, initial_words=content.initial_words, static_words=content.static_words,
         goal_words=content.goal_words,
         player={**content.player, "shown": sorted(shown), "labels": {str(k): v for k, v in labels.items()},

@@ -180,3 +180,22 @@ def test_a_lease_due_for_renewal_is_renewed_by_the_next_label(on_first_plan: OnP
         leases = s.scalars(select(PlanSlot.lease_expires_at).where(PlanSlot.assignment_id.is_not(None))).all()
         assert leases and all(lease > soon + timedelta(minutes=1) for lease in leases)
         assert s.scalar(select(Label.value)) == 1
+
+
+def test_the_plan_page_takes_two_statements_once_its_facts_are_loaded(on_first_plan: OnPlan,
+                                                                      client: TestClient) -> None:
+    """The participant's own plan page, the flow's most frequent page: their assignments, then
+    the plan's shown steps with their labels; no transaction around them (on PostgreSQL, no
+    BEGIN and ROLLBACK round trips). The page is the one the full way renders."""
+    _, plan, token, key = on_first_plan
+    form = {"csrf": token, "plan": key}
+    for step in ("1", "2"):
+        client.post(f"{plan.url.path}/shown", data=form | {"step": step}, headers=JSON)
+    client.post(f"{plan.url.path}/labels", data=form | {"step": "2", "value": "1"}, headers=JSON)
+    with statements(client) as sent:
+        page = client.get(plan.url.path)
+    assert page.status_code == 200 and len(sent) == 2, sent
+    facts._CACHES.clear()  # the full way, which loads the facts again
+    full = client.get(plan.url.path)
+    assert full.status_code == 200 and full.text == page.text
+    assert 'data-step="2"' in page.text or "step-2" in page.text
