@@ -53,8 +53,14 @@ def test_a_failing_task_fails_the_job_with_its_error_and_keeps_the_others_result
     assert "told to fail" in done.log
 
 
-def test_cancel_stops_a_running_task_within_two_seconds_and_keeps_its_partial_result(factory, sqlite_settings) -> None:
-    job = _start(factory, sqlite_settings, backend="worker", steps=400, tick=0.05)  # 20 s per task
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+@pytest.mark.parametrize("swallow", [False, True], ids=["plain", "first-cancel-dropped"])
+def test_cancel_stops_a_running_task_within_two_seconds_and_keeps_its_partial_result(
+        factory, sqlite_settings, swallow: bool) -> None:
+    """`swallow`: the task spins inside weakref callbacks, where CPython drops an exception (a
+    garbage collection can run one at any bytecode of a search), so the first cancel is lost:
+    the task must still stop within seconds, not run on to its end (20 s)."""
+    job = _start(factory, sqlite_settings, backend="worker", steps=400, tick=0.05, swallow=swallow)
     ref = next_queued(factory, backend="worker")
     assert ref is not None and ref.key == "a"
     runner = threading.Thread(target=execute_task, args=(factory, ref.task_id), kwargs={"worker": "test:1"})
@@ -64,33 +70,12 @@ def test_cancel_stops_a_running_task_within_two_seconds_and_keeps_its_partial_re
     with factory() as session:
         view = cancel_job(session, job_id=job.id)
     assert view.cancel_requested and view.tasks[1].status == "cancelled"  # queued ones dropped at once
-    runner.join(10)
+    runner.join(25)
     assert not runner.is_alive() and time.monotonic() - asked < 2.0
     with factory() as session:
         done = get_job(session, job_id=job.id)
     assert done.status == "cancelled"
     partial = done.result["tasks"]["a"]  # type: ignore[index]
-    assert partial["cancelled"] is True and 0 < partial["done"] < 400
-
-
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_a_cancel_dropped_inside_a_weakref_callback_is_delivered_again(factory, sqlite_settings) -> None:
-    """CPython drops an exception raised in a weakref callback or `__del__` (a garbage collection
-    can run one at any bytecode of a search): the first cancel is lost there, and the task must
-    still stop within seconds, not run on to its end (20 s)."""
-    job = _start(factory, sqlite_settings, backend="worker", steps=400, tick=0.05, swallow=True)
-    ref = next_queued(factory, backend="worker")
-    assert ref is not None
-    runner = threading.Thread(target=execute_task, args=(factory, ref.task_id), kwargs={"worker": "test:1"})
-    runner.start()
-    wait_for(lambda: _task(factory, ref.task_id).progress > 0.01, what="progress in the database")
-    asked = time.monotonic()
-    with factory() as session:
-        cancel_job(session, job_id=job.id)
-    runner.join(25)
-    assert not runner.is_alive() and time.monotonic() - asked < 3.0
-    with factory() as session:
-        partial = get_job(session, job_id=job.id).result["tasks"][ref.key]  # type: ignore[index]
     assert partial["cancelled"] is True and 0 < partial["done"] < 400
 
 
