@@ -14,7 +14,7 @@ For each problem it prints, as medians over `--repeats` runs in this one process
   first `--naive-nodes` expansions, and the fast search is also timed on those same first nodes,
   so the ratio compares equal work; both must find the same candidates there (checked);
 - SymK's cost-bounded loopless enumeration (`symk_bd(simple=true, ...)`) listing the same plans,
-  wall-clock time of the driver, and whether its plan count equals ours.
+  wall-clock time of the driver (median of `--repeats` runs), and whether its plan count equals ours.
 A table at the end gives per problem the compiled rate, the ratio to the Python loop and to SymK,
 against the goals (250,000 nodes/s, 10x SymK).
 
@@ -298,13 +298,16 @@ def bench(p: BenchProblem, repeats: int, naive_nodes: int, skip_symk: bool) -> R
 
     symk = None
     if not skip_symk:
-        s = symk_seconds(p)
-        if s is None:
+        # As many SymK runs as ours, and their median: one run's time varied by 1.6x here.
+        runs = [symk_seconds(p) for _ in range(repeats)]
+        if any(s is None for s in runs):
             print("symk: not available")
         else:
-            symk, count = s
+            counts = {s[1] for s in runs if s is not None}
+            assert len(counts) == 1, f"SymK's plan count varied between runs: {counts}"
+            symk, count = statistics.median(s[0] for s in runs if s is not None), counts.pop()
             ours = _median(full, lambda x: x.seconds)
-            print(f"symk loopless cost-bounded enumeration: {symk:.2f}s for {count} plans "
+            print(f"symk loopless cost-bounded enumeration: median {symk:.2f}s of {repeats} for {count} plans "
                   f"({'same count' if count == len(r.candidates) else f'ours {len(r.candidates)}'}); "
                   f"search {ours:.3f}s ({symk / ours:.1f}x faster than symk)")
             symk = symk / ours
