@@ -110,6 +110,12 @@ def _configure_sqlite(engine: Engine, busy_timeout_ms: int, synchronous: str) ->
         conn.exec_driver_sql("BEGIN IMMEDIATE" if immediate else "BEGIN")
 
 
+def engine_of(session: Session) -> Engine:
+    """The engine `session` is bound to (its bind can be an Engine or a Connection of one)."""
+    bind = session.get_bind()
+    return bind if isinstance(bind, Engine) else bind.engine
+
+
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     """Sessions that keep loaded values after commit, so a route can render what it wrote."""
     return sessionmaker(bind=engine, expire_on_commit=False, autoflush=False)
@@ -145,8 +151,7 @@ def write_transaction(session: Session) -> Iterator[Session]:
     """
     if session.in_transaction():
         session.commit()
-    bind = session.get_bind()
-    engine = bind if isinstance(bind, Engine) else bind.engine
+    engine = engine_of(session)
     writers = _SQLITE_WRITERS.get(str(engine.url.database)) if engine.dialect.name == "sqlite" else None
     lock = writers.lock if writers is not None else None
     if writers is not None and not writers.lock.acquire(timeout=writers.timeout):

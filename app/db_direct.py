@@ -123,7 +123,7 @@ def run_direct_write(engine: Engine, work: Callable[[DirectConnection], T | None
     try:
         if engine.dialect.name == "sqlite":
             return _sqlite_write(engine, work)
-        return _autocommit_write(engine, work)
+        return _autocommit(engine, work)
     except (RetryTransaction, IntegrityError):
         return None
     except OperationalError as error:
@@ -156,7 +156,7 @@ def _sqlite_write(engine: Engine, work: Callable[[DirectConnection], T | None]) 
             writers.lock.release()
 
 
-def _autocommit_write(engine: Engine, work: Callable[[DirectConnection], T | None]) -> T | None:
+def _autocommit(engine: Engine, work: Callable[[DirectConnection], T | None]) -> T | None:
     with _checked_out(engine) as fairy:
         driver = fairy.driver_connection
         driver.autocommit = True  # each statement commits itself: it has when it returns
@@ -177,6 +177,6 @@ def run_direct_read(engine: Engine, work: Callable[[DirectConnection], T | None]
         if engine.dialect.name == "sqlite":  # pysqlite's own transactions are off (`app.db`): autocommit
             with _checked_out(engine) as fairy:
                 return work(DirectConnection(engine, fairy.driver_connection))
-        return _autocommit_write(engine, work)
+        return _autocommit(engine, work)
     except OperationalError as error:
         raise DatabaseBusy() from error

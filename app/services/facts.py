@@ -19,6 +19,7 @@ from weakref import WeakKeyDictionary
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
+from app.db import engine_of
 from app.models import Plan, StudyVersion
 from app.services.views import VersionView
 
@@ -31,8 +32,7 @@ _GUARD = threading.Lock()
 def cached(session: Session, key: Hashable, compute: Callable[[], T]) -> T:
     """`compute()`, once per engine of `session` and `key` (two threads may both compute it the
     first time; both get equal values)."""
-    bind = session.get_bind()
-    engine = bind if isinstance(bind, Engine) else bind.engine
+    engine = engine_of(session)
     with _GUARD:
         cache = _CACHES.setdefault(engine, {})
         if key in cache:

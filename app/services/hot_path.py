@@ -141,8 +141,7 @@ def target(connection: DirectConnection, *, slug: str, token: str, assignment_id
         return None  # the full way loads them
     siblings = [({"id": row[3], "position": row[5], "status": row[6]},
                  {"id": row[9], "lease_expires_at": row[7], "completed_at": row[8]}) for row in rows]
-    mine_row = next(assignment for assignment, _ in siblings if assignment["id"] == assignment_id)
-    if not step_rules.hold({"stage": mine[0]}, mine_row, siblings,
+    if not step_rules.hold({"stage": mine[0]}, siblings[rows.index(mine)][0], siblings,
                            renew_before=renew_before(version, mine[1], now=now, idle_minutes=idle_minutes)):
         return None  # the full way renews the lease, waits for a replacement, or says what is wrong
     return Target(study_slug=slug, assignment_id=assignment_id, plan=plan)

@@ -16,7 +16,7 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from app.config import Settings
-from app.db import run_write
+from app.db import engine_of, make_session_factory, run_write
 from app.errors import AppError, NotFound
 from app.jobs.registry import get_kind
 from app.models import JOB_FINISHED, Job, JobTask, utcnow
@@ -219,6 +219,4 @@ def rerun_job(session: Session, settings: Settings, *, job_id: int, started_by: 
 
 def _factory_of(session: Session) -> Any:
     """A session factory on the session's engine (the runner opens its own short sessions)."""
-    from app.db import make_session_factory
-
-    return make_session_factory(session.get_bind().engine)
+    return make_session_factory(engine_of(session))

@@ -14,7 +14,7 @@ from datetime import datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db import run_write
+from app.db import engine_of, run_write
 from app.db_direct import DirectConnection, run_direct_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import Assignment, Participant, Study, StudyVersion
@@ -145,7 +145,7 @@ def step_shown(session: Session, *, slug: str, token: str | None, assignment_id:
         return Redirect(f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
 
     if not any(name.startswith("label-") for name in labels):  # the animation's notice, no labels with it
-        done = run_direct_write(session.get_bind(), short)  # type: ignore[arg-type]
+        done = run_direct_write(engine_of(session), short)
         if done is not None:
             return done
 
@@ -181,7 +181,7 @@ def save_label(session: Session, *, slug: str, token: str | None, assignment_id:
         return LabelStored(step=step, value=stored,
                            next_url=f"/s/{found.study_slug}/plans/{found.assignment_id}?step={step}#step-{step}")
 
-    done = run_direct_write(session.get_bind(), short)  # type: ignore[arg-type]
+    done = run_direct_write(engine_of(session), short)
     if done is not None:
         return done
 

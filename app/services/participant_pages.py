@@ -16,10 +16,11 @@ from functools import lru_cache
 from collections.abc import Sequence
 from typing import Any
 
-from sqlalchemy import Engine, Integer, and_, bindparam, select
+from sqlalchemy import Integer, and_, bindparam, select
 from sqlalchemy.orm import Session
 
 from app.config import project_root
+from app.db import engine_of
 from app.db_direct import DirectConnection, DirectStatement, run_direct_read
 from app.errors import Forbidden, NoSession, NotFound
 from app.models import MAX_ID, Assignment, Label, Participant, Plan, StepShown, Study, StudyVersion
@@ -318,13 +319,12 @@ def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: 
     (`_plan_page_short`); anything else the ORM way below, which also says what is wrong."""
     if valid_address(slug, token, assignment_id):
         assert token is not None
-        bind = session.get_bind()
-        page = run_direct_read(bind if isinstance(bind, Engine) else bind.engine, lambda c: _plan_page_short(
+        page = run_direct_read(engine_of(session), lambda c: _plan_page_short(
             c, slug=slug, token=token, assignment_id=assignment_id, focus_step=focus_step))
         if page is not None:
             return page
     study, participant, assignment = find_plan_target(session, slug=slug, token=token, assignment_id=assignment_id)
-    if assignment.status != "active" or participant.stage != "labelling":
+    if not _on_plan(participant.stage, assignment.status):
         return Redirect(current_url(session, study, participant))
     version = version_facts(session, participant.study_version_id)
     content = _plan_content(session, assignment.plan_id, version)
@@ -332,6 +332,11 @@ def plan_page(session: Session, *, slug: str, token: str | None, assignment_id: 
     done, positions = progress(session, participant)
     return _page(study_view(study), version, participant_view(study, participant), assignment.id,
                  assignment.position, content, seen, done, positions, focus_step)
+
+
+def _on_plan(stage: str, status: str) -> bool:
+    """Whether the plan page shows the plan (both ways): the participant labelling, it active."""
+    return stage == "labelling" and status == "active"
 
 
 # The participant (by study slug and session cookie) with every assignment: for the plan page.
@@ -355,7 +360,7 @@ def _plan_page_short(connection: DirectConnection, *, slug: str, token: str, ass
     facts this process has not loaded yet)."""
     rows = connection.execute(_PAGE_TARGET, {"slug": slug, "token": token})
     mine = next((row for row in rows if row[9] == assignment_id), None)
-    if mine is None or mine[5] != "labelling" or mine[12] != "active":
+    if mine is None or not _on_plan(mine[5], mine[12]):
         return None
     version: VersionFacts | None = known(connection.engine, ("version", mine[8]))
     content: _PlanContent | None = known(connection.engine, ("plan page", mine[10], mine[8])) if version else None

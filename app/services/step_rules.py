@@ -15,8 +15,10 @@ it unknown where Python says True); a comparison with a missing (NULL) value is 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import operator
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from sqlalchemy import and_, bindparam, exists, or_, select
@@ -76,39 +78,25 @@ def _value(right: Expr | Any, scope: Scope, params: Mapping[str, Any]) -> Any:
 
 
 @dataclass(frozen=True)
-class Eq(Expr):
+class Compare(Expr):
+    """`left op right` (`op`: `operator.eq`, `ne` or `lt`, which apply alike to Python values and
+    to SQLAlchemy columns); false in both ways when either side is missing (NULL)."""
+
     left: Col
     right: Expr | Any
+    op: Callable[[Any, Any], Any]
 
     def holds(self, scope: Scope, params: Mapping[str, Any]) -> bool:
         a, b = self.left.holds(scope, params), _value(self.right, scope, params)
-        return a is not None and b is not None and a == b
+        return a is not None and b is not None and bool(self.op(a, b))
 
     def sql(self, tables: Tables) -> ColumnElement[bool]:
-        a, b = _operands(self.left, self.right, tables)
-        return a == b  # type: ignore[no-any-return]
+        return self.op(*_operands(self.left, self.right, tables))  # type: ignore[no-any-return]
 
 
-@dataclass(frozen=True)
-class Ne(Eq):
-    def holds(self, scope: Scope, params: Mapping[str, Any]) -> bool:
-        a, b = self.left.holds(scope, params), _value(self.right, scope, params)
-        return a is not None and b is not None and a != b
-
-    def sql(self, tables: Tables) -> ColumnElement[bool]:
-        a, b = _operands(self.left, self.right, tables)
-        return a != b  # type: ignore[no-any-return]
-
-
-@dataclass(frozen=True)
-class Lt(Eq):
-    def holds(self, scope: Scope, params: Mapping[str, Any]) -> bool:
-        a, b = self.left.holds(scope, params), _value(self.right, scope, params)
-        return a is not None and b is not None and a < b
-
-    def sql(self, tables: Tables) -> ColumnElement[bool]:
-        a, b = _operands(self.left, self.right, tables)
-        return a < b  # type: ignore[no-any-return]
+Eq = partial(Compare, op=operator.eq)
+Ne = partial(Compare, op=operator.ne)
+Lt = partial(Compare, op=operator.lt)
 
 
 @dataclass(frozen=True)
