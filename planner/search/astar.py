@@ -21,6 +21,11 @@ Choices, each for a reason:
   (`planner.search.blind_kernel`, over states as rows of 64-bit words), which returns the same
   result five to ten times faster (bench/planner.py); this one is the readable definition the
   tests compare it with.
+- With h^max or LM-cut (the heuristics `HEURISTICS` builds, which say what they were built
+  from) `astar` runs `planner.search.astar_kernel`, the compiled translation of
+  `astar_reference`: the same pops, plan and expansion count, without Python's per-expansion
+  cost, which on small tasks was larger than the evaluation itself. Any other heuristic runs
+  `astar_reference`.
 """
 
 from __future__ import annotations
@@ -51,7 +56,12 @@ def astar(task: Task, heuristic: Heuristic, budget: SearchBudget,
         from planner.search.blind_kernel import uniform_cost
 
         return uniform_cost(task, budget, gen)
-    return _astar(task, heuristic, budget, gen)
+    relaxed = getattr(heuristic, "relaxed", None)
+    if relaxed is not None:
+        from planner.search.astar_kernel import astar_compiled
+
+        return astar_compiled(task, relaxed, budget, gen)
+    return astar_reference(task, heuristic, budget, gen)
 
 
 def _stopped(by: StoppedBy, budget: SearchBudget, expanded: int) -> SearchResult:
@@ -59,7 +69,9 @@ def _stopped(by: StoppedBy, budget: SearchBudget, expanded: int) -> SearchResult
     return SearchResult(status, None, None, expanded, budget.elapsed(), stopped_by=by)
 
 
-def _astar(task: Task, heuristic: Heuristic, budget: SearchBudget, gen: SuccessorGenerator) -> SearchResult:
+def astar_reference(task: Task, heuristic: Heuristic, budget: SearchBudget, gen: SuccessorGenerator) -> SearchResult:
+    """A* as the module docstring defines it, in plain Python: any heuristic, and the readable
+    definition `planner.search.astar_kernel` (h^max and LM-cut, compiled) is tested against."""
     goal_pos, goal_neg = task.goal_pos, task.goal_neg
     init = task.init
     successors = gen.successors

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from heapq import heappop, heappush
 
 from planner.search.budget import OutOfTime
@@ -31,6 +32,16 @@ Heuristic = Callable[[int], "int | None"]
 HeuristicFactory = Callable[..., Heuristic]
 
 _INF = math.inf
+
+
+@dataclass(frozen=True)
+class RelaxedHeuristic:
+    """What a compiled h^max / LM-cut closure was built from, so that `astar` can run the whole
+    search compiled instead of calling it (`_compiled` attaches it to its closure)."""
+
+    relaxed: RelaxedTask
+    want_lmcut: bool
+    deadline: float  # of the evaluations (inf: none), as the closure has it
 
 
 def blind(task: Task, *, deadline: float | None = None) -> Heuristic:
@@ -62,6 +73,7 @@ def _compiled(task: Task, deadline: float | None, want_lmcut: bool) -> Heuristic
         assert value == INTERRUPTED
         raise OutOfTime
 
+    h.relaxed = RelaxedHeuristic(rt, want_lmcut, args[-1])  # type: ignore[attr-defined]  # astar runs it compiled
     return h
 
 

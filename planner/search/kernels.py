@@ -117,30 +117,51 @@ def relaxed_heuristic(state: bytes, want_lmcut: bool, true_atom: int, goal_atom:
                       pre_of_start: np.ndarray, pre_of_flat: np.ndarray, achievers_start: np.ndarray,
                       achievers_flat: np.ndarray, base_cost: np.ndarray, deadline: float) -> int:
     """h^max (`want_lmcut` False) or LM-cut of `state` (its relevant bits, little-endian)."""
-    n_atoms = pre_of_start.shape[0] - 1
-    n_actions = base_cost.shape[0]
-    check = deadline != np.inf
-    work = 0
-    h = np.full(n_atoms, infinity, dtype=np.int64)
-    cost = base_cost.copy()
-    supporter = np.full(n_actions, -1, dtype=np.int32)
-    remaining = np.empty(n_actions, dtype=np.int32)
-    for k in range(n_actions):
-        remaining[k] = pre_start[k + 1] - pre_start[k]
-    heap = np.empty(n_atoms, dtype=np.int32)
-    pos = np.full(n_atoms, -1, dtype=np.int32)
-    size = 0
-    # State atoms, in increasing order as the reference lists them, then TRUE.
+    ws = workspace(pre_of_start.shape[0] - 1, base_cost.shape[0])
+    state_atoms = ws[0]
     n_state = 0
-    state_atoms = np.empty(n_atoms, dtype=np.int32)
     for byte in range(len(state)):
         bits = np.int64(state[byte])
         while bits:
             low = bits & -bits
-            p = byte * 8 + _bit_index(low)
-            state_atoms[n_state] = p
+            state_atoms[n_state] = byte * 8 + _bit_index(low)
             n_state += 1
             bits ^= low
+    return evaluate(n_state, want_lmcut, true_atom, goal_atom, infinity, pre_start, pre_flat, add_start,
+                    add_flat, pre_of_start, pre_of_flat, achievers_start, achievers_flat, base_cost, deadline, ws)
+
+
+@njit(cache=True)
+def workspace(n_atoms: int, n_actions: int) -> tuple:
+    """The arrays one evaluation works in, allocated once per search by a compiled caller:
+    (state atoms, h, cost, supporter, remaining, heap, heap positions, goal zone, seen, stack, cut)."""
+    return (np.empty(n_atoms, dtype=np.int32), np.empty(n_atoms, dtype=np.int64),
+            np.empty(n_actions, dtype=np.int64), np.empty(n_actions, dtype=np.int32),
+            np.empty(n_actions, dtype=np.int32), np.empty(n_atoms, dtype=np.int32),
+            np.full(n_atoms, -1, dtype=np.int32), np.empty(n_atoms, dtype=np.bool_),
+            np.empty(n_atoms, dtype=np.bool_), np.empty(n_atoms, dtype=np.int32),
+            np.empty(n_actions, dtype=np.int32))
+
+
+@njit(cache=True)
+def evaluate(n_state: int, want_lmcut: bool, true_atom: int, goal_atom: int, infinity: int,
+             pre_start: np.ndarray, pre_flat: np.ndarray, add_start: np.ndarray, add_flat: np.ndarray,
+             pre_of_start: np.ndarray, pre_of_flat: np.ndarray, achievers_start: np.ndarray,
+             achievers_flat: np.ndarray, base_cost: np.ndarray, deadline: float, ws: tuple) -> int:
+    """`relaxed_heuristic` of the state whose relevant atoms, ascending, are the first `n_state`
+    entries of the workspace's state atoms (`ws`, from `workspace`; its heap positions are all
+    -1 between calls, as every return leaves them)."""
+    state_atoms, h, cost, supporter, remaining, heap, pos, zone, seen, stack, cut = ws
+    n_actions = base_cost.shape[0]
+    check = deadline != np.inf
+    work = 0
+    h[:] = infinity
+    cost[:] = base_cost
+    supporter[:] = -1
+    for k in range(n_actions):
+        remaining[k] = pre_start[k + 1] - pre_start[k]
+    size = 0
+    # State atoms, in increasing order as the reference lists them, then TRUE.
     state_atoms[n_state] = true_atom
     n_state += 1
     for i in range(n_state):
@@ -171,10 +192,6 @@ def relaxed_heuristic(state: bytes, want_lmcut: bool, true_atom: int, goal_atom:
     if not want_lmcut:
         return h[goal_atom]
 
-    zone = np.zeros(n_atoms, dtype=np.bool_)
-    seen = np.zeros(n_atoms, dtype=np.bool_)
-    stack = np.empty(n_atoms, dtype=np.int32)
-    cut = np.empty(n_actions, dtype=np.int32)
     total = 0
     next_check = CHECK_WORK
     while h[goal_atom] != 0:

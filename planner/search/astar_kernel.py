@@ -1,0 +1,338 @@
+"""A* with h^max or LM-cut compiled: `planner.search.astar.astar_reference` step for step, on the
+arrays of `planner.search.packed` and `planner.search.relaxed`.
+
+Why: on a small task one LM-cut evaluation is a few microseconds of kernel work, and the Python
+loop around it (successor generation, dicts, the heap of tuples, and the call into numba with
+its fifteen arguments) cost more than the evaluation itself: about 13 us per expansion on
+gripper prob03 against Fast Downward's 12 us for everything. Here the whole search runs in one
+compiled call and each evaluation reuses one workspace (`kernels.workspace`).
+
+The same search, so the same plan and expansion count as the reference:
+- the open list pops the smallest (f, h, order), order counting pushes from 0 (the initial
+  state's), as the reference's heap of (f, h, order, state, g) tuples does; here it is a binary
+  heap of entry numbers, and an entry's number is its order;
+- the heuristic is evaluated when a state is first popped; a child is queued with the bound
+  max(h(parent) - cost, 0) until then, and a popped state whose real value raises its f is
+  queued again; dead ends are dropped; a state reached again is kept only when strictly
+  cheaper; successors are taken in ascending action index;
+- each pop runs the reference's checks in its order: time, evaluation, goal, `max_expansions`,
+  then one node of the budget (`max_nodes`, and resident memory every `MEMORY_EVERY` nodes).
+What differs, as in `planner.search.blind_kernel`: states are rows of 64-bit words interned in
+`planner.compiled_states`' table; the clock is read on the first pop and then every
+`CHECK_WORK` units of work (the evaluation reads it itself inside a long evaluation); arrays
+grow by doubling. A state's relevant atoms for the heuristic come from its fluent words through
+`relaxed_index` (fluent index -> relaxed atom, -1 when irrelevant), in ascending atom order as
+the heuristic's reference lists them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from planner.compiled_states import C_STATES, EMPTY, intern, seed
+from planner.search.blind_kernel import _STOPPED_BY, EXPANSIONS, MEMORY, NODES, SOLVED, TIME, UNSOLVABLE
+from planner.search.blind_kernel import _applicable, _grown, _resident
+from planner.search.budget import OutOfTime, SearchBudget
+from planner.search.heuristics import RelaxedHeuristic
+from planner.search.kernels import DEAD_END, INTERRUPTED, _now, evaluate, workspace
+from planner.search.packed import packed_task
+from planner.search.results import SearchResult
+from planner.search.successors import SuccessorGenerator
+from planner.task import Task, iter_bits
+
+#: Work units (pops and successors generated) between clock readings: tens of microseconds.
+CHECK_WORK = 1024
+#: A state's heuristic value before its first evaluation, and a dead end's.
+UNKNOWN = -2
+DEAD = -1
+
+
+def astar_compiled(task: Task, heuristic: RelaxedHeuristic, budget: SearchBudget,
+                   gen: SuccessorGenerator) -> SearchResult:
+    """A* with `heuristic` on `task`, compiled; the result `astar_reference` returns."""
+    try:
+        p = packed_task(task, gen, budget.deadline)
+    except OutOfTime:
+        return SearchResult("timeout", None, None, 0, budget.elapsed(), stopped_by="time_limit")
+    rt = heuristic.relaxed
+    relaxed_index = np.full(max(1, p.width * 64), -1, dtype=np.int32)
+    for j, atom in enumerate(iter_bits(task.fluent_mask)):
+        if rt.relevant_mask >> atom & 1:
+            relaxed_index[j] = atom
+    h_args = (heuristic.want_lmcut, rt.TRUE, rt.GOAL, rt.infinity, rt.pre_start, rt.pre_flat, rt.add_start,
+              rt.add_flat, rt.pre_of_start, rt.pre_of_flat, rt.achievers_start, rt.achievers_flat, rt.cost_array,
+              heuristic.deadline)
+    code, expanded, nodes, next_memory, goal, parent, via = search(
+        p.init, p.goal_pos, p.goal_neg, p.goal_possible, p.actions, p.tree, budget.kernel_limits(),
+        rt.unsolvable, relaxed_index, h_args)
+    budget.counted(nodes, next_memory)
+    if code == SOLVED:
+        steps = []
+        while parent[goal] >= 0:
+            steps.append(task.actions[via[goal]])
+            goal = parent[goal]
+        steps.reverse()
+        return SearchResult("solved", tuple(a.name for a in steps), sum(a.cost for a in steps), expanded,
+                            budget.elapsed())
+    if code == UNSOLVABLE:
+        return SearchResult("unsolvable", None, None, expanded, budget.elapsed())
+    by = _STOPPED_BY[code]
+    return SearchResult("timeout" if by == "time_limit" else "limit", None, None, expanded, budget.elapsed(),
+                        stopped_by=by)
+
+
+@njit(cache=True, inline="always")
+def _before(e_f, e_h, a, b):  # pragma: no cover - compiled
+    """The open list's order: (f, h, order) of entries a and b, order being the entry number."""
+    return e_f[a] < e_f[b] or (e_f[a] == e_f[b] and (e_h[a] < e_h[b] or (e_h[a] == e_h[b] and a < b)))
+
+
+@njit(cache=True)
+def _push(heap, size, e_f, e_h, entry):  # pragma: no cover - compiled
+    """Add `entry` to the binary heap of `size` entries; the new size."""
+    i = size
+    while i > 0:
+        up = (i - 1) >> 1
+        above = heap[up]
+        if not _before(e_f, e_h, entry, above):
+            break
+        heap[i] = above
+        i = up
+    heap[i] = entry
+    return size + 1
+
+
+@njit(cache=True)
+def _pop(heap, size, e_f, e_h):  # pragma: no cover - compiled
+    """Remove the first entry of a heap of `size` > 0 entries; it is returned."""
+    top = heap[0]
+    size -= 1
+    if size == 0:
+        return top
+    entry = heap[size]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and _before(e_f, e_h, heap[child + 1], heap[child]):
+            child += 1
+        below = heap[child]
+        if not _before(e_f, e_h, below, entry):
+            break
+        heap[i] = below
+        i = child
+    heap[i] = entry
+    return top
+
+
+@njit(cache=True)
+def _evaluate_row(row, relaxed_index, unsolvable, h_args, ws):  # pragma: no cover - compiled
+    """The heuristic value of the state in `row`: a value, DEAD or INTERRUPTED."""
+    if unsolvable:
+        return DEAD
+    state_atoms = ws[0]
+    n_state = 0
+    one = np.uint64(1)
+    for w in range(row.shape[0]):
+        bits = row[w]
+        base = w * 64
+        while bits:
+            low = bits & (~bits + one)
+            bits ^= low
+            j = base + _log2(low)
+            atom = relaxed_index[j]
+            if atom >= 0:
+                state_atoms[n_state] = atom
+                n_state += 1
+    (want_lmcut, true_atom, goal_atom, infinity, pre_start, pre_flat, add_start, add_flat, pre_of_start,
+     pre_of_flat, achievers_start, achievers_flat, base_cost, deadline) = h_args
+    value = evaluate(n_state, want_lmcut, true_atom, goal_atom, infinity, pre_start, pre_flat, add_start,
+                     add_flat, pre_of_start, pre_of_flat, achievers_start, achievers_flat, base_cost, deadline, ws)
+    if value == DEAD_END:
+        return DEAD
+    return value
+
+
+@njit(cache=True, inline="always")
+def _log2(low):  # pragma: no cover - compiled
+    """The index of the one set bit of the uint64 `low`."""
+    i = 0
+    if low >= np.uint64(1) << np.uint64(32):
+        low >>= np.uint64(32)
+        i += 32
+    if low >= np.uint64(1) << np.uint64(16):
+        low >>= np.uint64(16)
+        i += 16
+    if low >= np.uint64(1) << np.uint64(8):
+        low >>= np.uint64(8)
+        i += 8
+    while low > np.uint64(1):
+        low >>= np.uint64(1)
+        i += 1
+    return i
+
+
+@njit(cache=True)
+def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsolvable, relaxed_index,
+           h_args):  # pragma: no cover - compiled
+    """The search (see the module docstring): (code, expanded, nodes, next memory check, goal
+    state id, parent ids, action ids); state 0 is init and has parent -1."""
+    care_start, care_word, care, want, eff_start, eff_word, keep, add, cost = actions
+    move_start, moves, key_start, key_word, key_mask, key_child = tree
+    deadline, max_expansions, max_nodes, nodes, memory_limit, memory_baseline, next_memory, memory_every = limits
+    width = init.shape[0]
+    n_actions = cost.shape[0]
+    ws = workspace(h_args[8].shape[0] - 1, h_args[12].shape[0])
+
+    cap = 1024
+    st_words = np.empty((cap, width), dtype=np.uint64)
+    st_table = np.full(4 * cap, EMPTY, dtype=np.int64)  # at least twice the ids it indexes
+    g = np.empty(cap, dtype=np.int64)
+    hval = np.empty(cap, dtype=np.int64)
+    parent = np.empty(cap, dtype=np.int32)
+    via = np.empty(cap, dtype=np.int32)
+    counters = np.zeros(C_STATES + 1, dtype=np.int64)
+    intern(init, st_words, st_table, counters)
+    g[0] = 0
+    hval[0] = UNKNOWN
+    parent[0] = -1
+    via[0] = -1
+
+    # Entries (pushes), numbered in push order: f, h, state, g; the heap holds entry numbers.
+    e_cap = 1024
+    e_f = np.empty(e_cap, dtype=np.int64)
+    e_h = np.empty(e_cap, dtype=np.int64)
+    e_state = np.empty(e_cap, dtype=np.int32)
+    e_g = np.empty(e_cap, dtype=np.int64)
+    heap = np.empty(e_cap, dtype=np.int32)
+    e_f[0] = 0
+    e_h[0] = 0
+    e_state[0] = 0
+    e_g[0] = 0
+    n_entries = 1
+    heap[0] = 0
+    size = 1
+
+    found = np.empty(max(1, n_actions), dtype=np.int32)
+    stack = np.empty(move_start.shape[0], dtype=np.int32)
+    row = np.empty(width, dtype=np.uint64)
+    child = np.empty(width, dtype=np.uint64)
+    timed = deadline != np.inf
+    expanded = 0
+    work = 0
+    next_check = 0
+    while size:
+        top = _pop(heap, size, e_f, e_h)
+        size -= 1
+        sid = e_state[top]
+        gs = e_g[top]
+        if gs != g[sid]:
+            continue  # a cheaper path to this state was queued since
+        work += 1
+        if work >= next_check:
+            next_check = work + CHECK_WORK
+            if timed and _now() >= deadline:
+                return TIME, expanded, nodes, next_memory, -1, parent, via
+        for w in range(width):
+            row[w] = st_words[sid, w]
+        known = hval[sid]
+        if known == UNKNOWN:
+            known = _evaluate_row(row, relaxed_index, unsolvable, h_args, ws)
+            if known == INTERRUPTED:
+                return TIME, expanded, nodes, next_memory, -1, parent, via
+            hval[sid] = known
+        if known == DEAD:
+            continue
+        if n_entries + 1 > e_cap:
+            e_cap *= 2
+            e_f = _grown(e_f, e_cap, n_entries)
+            e_h = _grown(e_h, e_cap, n_entries)
+            e_state = _grown(e_state, e_cap, n_entries)
+            e_g = _grown(e_g, e_cap, n_entries)
+            heap = _grown(heap, e_cap, size)
+        if gs + known > e_f[top]:
+            n = n_entries
+            n_entries += 1
+            e_f[n] = gs + known
+            e_h[n] = known
+            e_state[n] = sid
+            e_g[n] = gs
+            size = _push(heap, size, e_f, e_h, n)
+            continue
+        if goal_possible:
+            goal = True
+            for w in range(width):
+                if row[w] & goal_pos[w] != goal_pos[w] or row[w] & goal_neg[w] != 0:
+                    goal = False
+                    break
+            if goal:
+                return SOLVED, expanded, nodes, next_memory, sid, parent, via
+        if max_expansions >= 0 and expanded >= max_expansions:
+            return EXPANSIONS, expanded, nodes, next_memory, -1, parent, via
+        nodes += 1
+        if max_nodes >= 0 and nodes > max_nodes:
+            return NODES, expanded, nodes, next_memory, -1, parent, via
+        if memory_limit >= 0 and nodes >= next_memory:
+            next_memory = nodes + memory_every
+            now = _resident()
+            if now >= 0 and now - memory_baseline > memory_limit:
+                return MEMORY, expanded, nodes, next_memory, -1, parent, via
+        expanded += 1
+
+        n_found = _applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
+                              key_start, key_word, key_mask, key_child)
+        work += n_found
+        count = counters[C_STATES]
+        if count + n_found > cap:  # grow the states (and their table) to fit every successor
+            new_cap = 2 * cap
+            while count + n_found > new_cap:
+                new_cap *= 2
+            words = np.empty((new_cap, width), dtype=np.uint64)
+            words[:count] = st_words[:count]
+            st_words = words
+            st_table = np.full(4 * new_cap, EMPTY, dtype=np.int64)
+            seed(st_words, st_table, count)
+            g = _grown(g, new_cap, count)
+            hval = _grown(hval, new_cap, count)
+            parent = _grown(parent, new_cap, count)
+            via = _grown(via, new_cap, count)
+            cap = new_cap
+        if n_entries + n_found > e_cap:
+            e_cap = 2 * (n_entries + n_found)
+            e_f = _grown(e_f, e_cap, n_entries)
+            e_h = _grown(e_h, e_cap, n_entries)
+            e_state = _grown(e_state, e_cap, n_entries)
+            e_g = _grown(e_g, e_cap, n_entries)
+            heap = _grown(heap, e_cap, size)
+        for i in range(n_found):
+            a = found[i]
+            for w in range(width):
+                child[w] = row[w]
+            for j in range(eff_start[a], eff_start[a + 1]):
+                w = eff_word[j]
+                child[w] = (child[w] & keep[j]) | add[j]
+            before = counters[C_STATES]
+            c = intern(child, st_words, st_table, counters)
+            gc = gs + cost[a]
+            if c < before and g[c] <= gc:
+                continue
+            if c >= before:
+                hval[c] = UNKNOWN
+            g[c] = gc
+            parent[c] = sid
+            via[c] = a
+            hc = hval[c]
+            if hc == DEAD:
+                continue
+            if hc == UNKNOWN:
+                hc = known - cost[a] if known > cost[a] else 0
+            n = n_entries
+            n_entries += 1
+            e_f[n] = gc + hc
+            e_h[n] = hc
+            e_state[n] = c
+            e_g[n] = gc
+            size = _push(heap, size, e_f, e_h, n)
+    return UNSOLVABLE, expanded, nodes, next_memory, -1, parent, via
