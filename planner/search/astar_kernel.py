@@ -19,13 +19,18 @@ The same search, so the same plan and expansion count as the reference:
   then one node of the budget (`max_nodes`, and resident memory every `MEMORY_EVERY` nodes).
 What differs, as in `planner.search.blind_kernel`: states are rows of 64-bit words interned in
 `planner.compiled_states`' table; the clock is read on the first pop and then every
-`CHECK_WORK` units of work (the evaluation reads it itself inside a long evaluation); arrays
-grow by doubling. A state's relevant atoms for the heuristic come from its fluent words through
+`CHECK_WORK` units of work (pops and successors) or `kernels.CHECK_WORK` units of evaluation
+work, whichever comes first, and an evaluation reads it itself and stops at the budget's
+deadline (or the heuristic's, if earlier), so a time limit holds however long evaluations take
+(on transport-sat11 p01 one LM-cut evaluation takes about half a second); arrays grow by
+doubling. A state's relevant atoms for the heuristic come from its fluent words through
 `relaxed_index` (fluent index -> relaxed atom, -1 when irrelevant), in ascending atom order as
 the heuristic's reference lists them.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -35,6 +40,7 @@ from planner.search.blind_kernel import _STOPPED_BY, EXPANSIONS, MEMORY, NODES, 
 from planner.search.blind_kernel import _applicable, _grown, _resident
 from planner.search.budget import OutOfTime, SearchBudget
 from planner.search.heuristics import RelaxedHeuristic
+from planner.search.kernels import CHECK_WORK as EVALUATION_WORK
 from planner.search.kernels import DEAD_END, INTERRUPTED, _now, evaluate, workspace
 from planner.search.packed import packed_task
 from planner.search.results import SearchResult
@@ -62,7 +68,7 @@ def astar_compiled(task: Task, heuristic: RelaxedHeuristic, budget: SearchBudget
             relaxed_index[j] = atom
     h_args = (heuristic.want_lmcut, rt.TRUE, rt.GOAL, rt.infinity, rt.pre_start, rt.pre_flat, rt.add_start,
               rt.add_flat, rt.pre_of_start, rt.pre_of_flat, rt.achievers_start, rt.achievers_flat, rt.cost_array,
-              heuristic.deadline)
+              min(heuristic.deadline, math.inf if budget.deadline is None else budget.deadline))
     code, expanded, nodes, next_memory, goal, parent, via = search(
         p.init, p.goal_pos, p.goal_neg, p.goal_possible, p.actions, p.tree, budget.kernel_limits(),
         rt.unsolvable, relaxed_index, h_args)
@@ -223,6 +229,8 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
     expanded = 0
     work = 0
     next_check = 0
+    meter = ws[11]  # the evaluations' work, in their own units
+    next_meter = EVALUATION_WORK
     while size:
         top = _pop(heap, size, e_f, e_h)
         size -= 1
@@ -231,8 +239,9 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
         if gs != g[sid]:
             continue  # a cheaper path to this state was queued since
         work += 1
-        if work >= next_check:
+        if work >= next_check or meter[0] >= next_meter:
             next_check = work + CHECK_WORK
+            next_meter = meter[0] + EVALUATION_WORK
             if timed and _now() >= deadline:
                 return TIME, expanded, nodes, next_memory, -1, parent, via
         for w in range(width):

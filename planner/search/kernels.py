@@ -134,13 +134,14 @@ def relaxed_heuristic(state: bytes, want_lmcut: bool, true_atom: int, goal_atom:
 @njit(cache=True)
 def workspace(n_atoms: int, n_actions: int) -> tuple:
     """The arrays one evaluation works in, allocated once per search by a compiled caller:
-    (state atoms, h, cost, supporter, remaining, heap, heap positions, goal zone, seen, stack, cut)."""
+    (state atoms, h, cost, supporter, remaining, heap, heap positions, goal zone, seen, stack, cut,
+    and a one-entry meter of the work units every evaluation adds to, for the caller's clock)."""
     return (np.empty(n_atoms, dtype=np.int32), np.empty(n_atoms, dtype=np.int64),
             np.empty(n_actions, dtype=np.int64), np.empty(n_actions, dtype=np.int32),
             np.empty(n_actions, dtype=np.int32), np.empty(n_atoms, dtype=np.int32),
             np.full(n_atoms, -1, dtype=np.int32), np.empty(n_atoms, dtype=np.bool_),
             np.empty(n_atoms, dtype=np.bool_), np.empty(n_atoms, dtype=np.int32),
-            np.empty(n_actions, dtype=np.int32))
+            np.empty(n_actions, dtype=np.int32), np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -151,7 +152,7 @@ def evaluate(n_state: int, want_lmcut: bool, true_atom: int, goal_atom: int, inf
     """`relaxed_heuristic` of the state whose relevant atoms, ascending, are the first `n_state`
     entries of the workspace's state atoms (`ws`, from `workspace`; its heap positions are all
     -1 between calls, as every return leaves them)."""
-    state_atoms, h, cost, supporter, remaining, heap, pos, zone, seen, stack, cut = ws
+    state_atoms, h, cost, supporter, remaining, heap, pos, zone, seen, stack, cut, meter = ws
     n_actions = base_cost.shape[0]
     check = deadline != np.inf
     work = 0
@@ -188,8 +189,10 @@ def evaluate(n_state: int, want_lmcut: bool, true_atom: int, goal_atom: int, inf
                         h[q] = v
                         size = _queue(heap, pos, h, size, q)
     if h[goal_atom] >= infinity:
+        meter[0] += work
         return DEAD_END
     if not want_lmcut:
+        meter[0] += work
         return h[goal_atom]
 
     total = 0
@@ -198,6 +201,7 @@ def evaluate(n_state: int, want_lmcut: bool, true_atom: int, goal_atom: int, inf
         if check and work >= next_check:
             next_check = work + CHECK_WORK
             if _now() >= deadline:
+                meter[0] += work
                 return INTERRUPTED
         # The goal zone: atoms from which GOAL is reached through zero-cost actions.
         zone[:] = False
@@ -288,4 +292,5 @@ def evaluate(n_state: int, want_lmcut: bool, true_atom: int, goal_atom: int, inf
                     if v < h[q]:
                         h[q] = v
                         size = _queue(heap, pos, h, size, q)
+    meter[0] += work
     return total

@@ -9,14 +9,18 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from hypothesis import given
 from search_tasks import TINY, chains, clique, tiny_task, toggles
 from test_search import ipc_task
+from test_search_kernels import CORPUS
 from test_search_properties import SETTINGS, tasks
 
+from planner.grounding import ground
+from planner.pddl import load_domain, load_problem
 from planner.search import SearchBudget, optimal_plan
 from planner.search.astar import astar, astar_reference
 from planner.search.budget import resident_mb
@@ -78,6 +82,23 @@ def test_expansion_and_node_budgets_stop_it_where_they_stop_the_reference(source
 def test_a_passed_deadline_stops_it_before_the_first_expansion(heuristic: str) -> None:
     r = optimal_plan(chains(2, 40), heuristic=heuristic, time_limit=0.0)
     assert (r.status, r.stopped_by, r.plan, r.expanded) == ("timeout", "time_limit", None, 0)
+
+
+def test_the_budgets_time_limit_bounds_evaluations_of_a_heuristic_built_without_one() -> None:
+    """bench/planner.py builds its heuristic without a deadline and gives the search a budget. On
+    transport-sat11 p01 (21,136 ground actions) an LM-cut evaluation takes about a second and most
+    pops re-queue a state instead of expanding it: with the clock read only every thousand pops
+    and successors, a 1 s limit ran for 27 s."""
+    if not (CORPUS / "transport-sat11-strips" / "domain.pddl").is_file():
+        pytest.skip(f"corpus pair not found under {CORPUS}")
+    d = load_domain(CORPUS / "transport-sat11-strips" / "domain.pddl")
+    task = ground(d, load_problem(CORPUS / "transport-sat11-strips" / "p01.pddl", d))
+    h, gen = HEURISTICS["lmcut"](task), SuccessorGenerator(task)
+    for _ in range(2):  # the first spends most of its second packing the task; the second searches
+        started = time.perf_counter()
+        r = astar(task, h, SearchBudget(time_limit=1.0), gen)
+        assert (r.status, r.stopped_by) == ("timeout", "time_limit")
+        assert time.perf_counter() - started < 2.0
 
 
 def test_it_is_what_optimal_plan_runs() -> None:
