@@ -36,8 +36,8 @@ import numpy as np
 from numba import njit
 
 from planner.compiled_states import C_STATES, EMPTY, intern, seed
-from planner.search.blind_kernel import _STOPPED_BY, EXPANSIONS, MEMORY, NODES, SOLVED, TIME, UNSOLVABLE
-from planner.search.blind_kernel import _applicable, _grown, _resident
+from planner.search.blind_kernel import EXPANSIONS, MEMORY, NODES, SOLVED, TIME, UNSOLVABLE
+from planner.search.blind_kernel import applicable, grown, resident, search_result
 from planner.search.budget import OutOfTime, SearchBudget
 from planner.search.heuristics import RelaxedHeuristic
 from planner.search.kernels import CHECK_WORK as EVALUATION_WORK
@@ -73,19 +73,7 @@ def astar_compiled(task: Task, heuristic: RelaxedHeuristic, budget: SearchBudget
         p.init, p.goal_pos, p.goal_neg, p.goal_possible, p.actions, p.tree, budget.kernel_limits(),
         rt.unsolvable, relaxed_index, h_args)
     budget.counted(nodes, next_memory)
-    if code == SOLVED:
-        steps = []
-        while parent[goal] >= 0:
-            steps.append(task.actions[via[goal]])
-            goal = parent[goal]
-        steps.reverse()
-        return SearchResult("solved", tuple(a.name for a in steps), sum(a.cost for a in steps), expanded,
-                            budget.elapsed())
-    if code == UNSOLVABLE:
-        return SearchResult("unsolvable", None, None, expanded, budget.elapsed())
-    by = _STOPPED_BY[code]
-    return SearchResult("timeout" if by == "time_limit" else "limit", None, None, expanded, budget.elapsed(),
-                        stopped_by=by)
+    return search_result(task, budget, code, expanded, goal, parent, via)
 
 
 @njit(cache=True, inline="always")
@@ -256,11 +244,11 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
             continue
         if n_entries + 1 > e_cap:
             e_cap *= 2
-            e_f = _grown(e_f, e_cap, n_entries)
-            e_h = _grown(e_h, e_cap, n_entries)
-            e_state = _grown(e_state, e_cap, n_entries)
-            e_g = _grown(e_g, e_cap, n_entries)
-            heap = _grown(heap, e_cap, size)
+            e_f = grown(e_f, e_cap, n_entries)
+            e_h = grown(e_h, e_cap, n_entries)
+            e_state = grown(e_state, e_cap, n_entries)
+            e_g = grown(e_g, e_cap, n_entries)
+            heap = grown(heap, e_cap, size)
         if gs + known > e_f[top]:
             n = n_entries
             n_entries += 1
@@ -285,12 +273,12 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
             return NODES, expanded, nodes, next_memory, -1, parent, via
         if memory_limit >= 0 and nodes >= next_memory:
             next_memory = nodes + memory_every
-            now = _resident()
+            now = resident()
             if now >= 0 and now - memory_baseline > memory_limit:
                 return MEMORY, expanded, nodes, next_memory, -1, parent, via
         expanded += 1
 
-        n_found = _applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
+        n_found = applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
                               key_start, key_word, key_mask, key_child)
         work += n_found
         count = counters[C_STATES]
@@ -303,18 +291,18 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
             st_words = words
             st_table = np.full(4 * new_cap, EMPTY, dtype=np.int64)
             seed(st_words, st_table, count)
-            g = _grown(g, new_cap, count)
-            hval = _grown(hval, new_cap, count)
-            parent = _grown(parent, new_cap, count)
-            via = _grown(via, new_cap, count)
+            g = grown(g, new_cap, count)
+            hval = grown(hval, new_cap, count)
+            parent = grown(parent, new_cap, count)
+            via = grown(via, new_cap, count)
             cap = new_cap
         if n_entries + n_found > e_cap:
             e_cap = 2 * (n_entries + n_found)
-            e_f = _grown(e_f, e_cap, n_entries)
-            e_h = _grown(e_h, e_cap, n_entries)
-            e_state = _grown(e_state, e_cap, n_entries)
-            e_g = _grown(e_g, e_cap, n_entries)
-            heap = _grown(heap, e_cap, size)
+            e_f = grown(e_f, e_cap, n_entries)
+            e_h = grown(e_h, e_cap, n_entries)
+            e_state = grown(e_state, e_cap, n_entries)
+            e_g = grown(e_g, e_cap, n_entries)
+            heap = grown(heap, e_cap, size)
         for i in range(n_found):
             a = found[i]
             for w in range(width):

@@ -14,7 +14,7 @@ differs, for speed:
   that have a bucket are a sorted array (few at a time: the costs of one step past the current g);
 - the clock is read on the first pop and then every `CHECK_WORK` units of work (a pop or a
   successor generated), leaving nopython mode for about a microsecond, so a time limit is
-  overrun by well under a millisecond; resident memory is read the same way (`_resident`);
+  overrun by well under a millisecond; resident memory is read the same way (`resident`);
 - arrays grow by doubling inside the kernel.
 No task is too wide for it: rows have as many words as the task has fluent atoms / 64, and ids
 are int32 (memory runs out long before 2^31 states).
@@ -49,6 +49,12 @@ def uniform_cost(task: Task, budget: SearchBudget, gen: SuccessorGenerator) -> S
     code, expanded, nodes, next_memory, goal, parent, via = search(
         p.init, p.goal_pos, p.goal_neg, p.goal_possible, p.actions, p.tree, budget.kernel_limits())
     budget.counted(nodes, next_memory)
+    return search_result(task, budget, code, expanded, goal, parent, via)
+
+
+def search_result(task: Task, budget: SearchBudget, code: int, expanded: int, goal: int, parent: np.ndarray,
+                  via: np.ndarray) -> SearchResult:
+    """What a compiled search's return code and arrays say, as the Python searches return it."""
     if code == SOLVED:
         steps = []
         while parent[goal] >= 0:
@@ -65,7 +71,7 @@ def uniform_cost(task: Task, budget: SearchBudget, gen: SuccessorGenerator) -> S
 
 
 @njit(cache=True)
-def _resident() -> float:
+def resident() -> float:
     """`resident_mb()`, -1 where unknown."""
     with objmode(mb="float64"):
         now = resident_mb()
@@ -74,7 +80,7 @@ def _resident() -> float:
 
 
 @njit(cache=True)
-def _applicable(row, found, stack, care_start, care_word, care, want, move_start, moves, key_start, key_word,
+def applicable(row, found, stack, care_start, care_word, care, want, move_start, moves, key_start, key_word,
                 key_mask, key_child):  # pragma: no cover - compiled
     """`SuccessorGenerator.applicable(row)` into `found`, ascending; how many."""
     n = 0
@@ -191,12 +197,12 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # p
                 return NODES, expanded, nodes, next_memory, -1, parent, via
             if memory_limit >= 0 and nodes >= next_memory:
                 next_memory = nodes + memory_every
-                now = _resident()
+                now = resident()
                 if now >= 0 and now - memory_baseline > memory_limit:
                     return MEMORY, expanded, nodes, next_memory, -1, parent, via
             expanded += 1
 
-            n_found = _applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
+            n_found = applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
                                   key_start, key_word, key_mask, key_child)
             work += n_found
             count = counters[C_STATES]
@@ -209,14 +215,14 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # p
                 st_words = words
                 st_table = np.full(4 * new_cap, EMPTY, dtype=np.int64)
                 seed(st_words, st_table, count)
-                g = _grown(g, new_cap, count)
-                parent = _grown(parent, new_cap, count)
-                via = _grown(via, new_cap, count)
+                g = grown(g, new_cap, count)
+                parent = grown(parent, new_cap, count)
+                via = grown(via, new_cap, count)
                 cap = new_cap
             if n_entries + n_found > e_cap:
                 e_cap = 2 * (n_entries + n_found)
-                e_state = _grown(e_state, e_cap, n_entries)
-                e_next = _grown(e_next, e_cap, n_entries)
+                e_state = grown(e_state, e_cap, n_entries)
+                e_next = grown(e_next, e_cap, n_entries)
             last_g = gs
             last = -1
             for i in range(n_found):
@@ -256,9 +262,9 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # p
                                 lo = 0
                             else:
                                 b_cap *= 2
-                                b_g = _grown(b_g, b_cap, hi)
-                                b_head = _grown(b_head, b_cap, hi)
-                                b_tail = _grown(b_tail, b_cap, hi)
+                                b_g = grown(b_g, b_cap, hi)
+                                b_head = grown(b_head, b_cap, hi)
+                                b_tail = grown(b_tail, b_cap, hi)
                         b_g[last + 1:hi + 1] = b_g[last:hi].copy()
                         b_head[last + 1:hi + 1] = b_head[last:hi].copy()
                         b_tail[last + 1:hi + 1] = b_tail[last:hi].copy()
@@ -274,7 +280,7 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # p
 
 
 @njit(cache=True)
-def _grown(values, size, used):  # pragma: no cover - compiled
+def grown(values, size, used):  # pragma: no cover - compiled
     """A copy of `values` with room for `size` entries, the first `used` kept."""
     out = np.empty(size, dtype=values.dtype)
     out[:used] = values[:used]
