@@ -13,8 +13,8 @@ differs, for speed:
 - the buckets are linked lists through one array of entries (state, next), and the g values
   that have a bucket are a sorted array (few at a time: the costs of one step past the current g);
 - the clock is read on the first pop and then every `CHECK_WORK` units of work (a pop or a
-  successor generated), leaving nopython mode for about a microsecond, so a time limit is
-  overrun by well under a millisecond; resident memory is read the same way (`resident`);
+  successor generated), so a time limit is overrun by well under a millisecond; resident
+  memory is read every `MEMORY_EVERY` nodes, leaving nopython mode (`resident`);
 - arrays grow by doubling inside the kernel.
 No task is too wide for it: rows have as many words as the task has fluent atoms / 64, and ids
 are int32 (memory runs out long before 2^31 states).

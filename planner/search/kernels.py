@@ -13,7 +13,7 @@ references' tuples, and every loop visits actions in the same (CSR = list) order
   runs pop values in non-decreasing order (every value queued is at least the one popped), so an
   atom is popped at most once per run in either, at its final value;
 - the deadline: every `CHECK_WORK` units of work (one unit per action or atom visited) the
-  kernel reads the clock (leaving nopython mode for about a microsecond) and returns
+  kernel reads the clock (`_now`, tens of nanoseconds) and returns
   `INTERRUPTED` once `deadline` (a `time.perf_counter()` reading) has passed, so that one
   evaluation on a large task cannot overrun a time limit.
 
@@ -26,19 +26,43 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from numba import njit, objmode
+from llvmlite import ir
+from numba import njit
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 DEAD_END = -1
 INTERRUPTED = -2
+CLOCK_MONOTONIC = time.CLOCK_MONOTONIC
 #: Work units between clock readings: about 0.1-1 ms of kernel time, against ~1 us per reading.
 CHECK_WORK = 1 << 17
 
 
+@intrinsic
+def _monotonic_ns(typingctx):  # pragma: no cover - compiled
+    """`clock_gettime(CLOCK_MONOTONIC)` in nanoseconds, called from compiled code: the clock
+    `time.perf_counter()` reads on Linux. Numba has no clock of its own, and reading Python's
+    from an `objmode` block compiled that block on its first run in every process: about 0.4 s
+    (seconds under load), uninterruptible, inside the first time-limited search."""
+
+    def codegen(context, builder, signature, args):
+        i64, i32 = ir.IntType(64), ir.IntType(32)
+        timespec = ir.LiteralStructType([i64, i64])
+        clock_gettime = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(i32, [i32, timespec.as_pointer()]), "clock_gettime")
+        ts = cgutils.alloca_once(builder, timespec)
+        builder.call(clock_gettime, [ir.Constant(i32, CLOCK_MONOTONIC), ts])
+        seconds = builder.load(cgutils.gep_inbounds(builder, ts, 0, 0))
+        nanoseconds = builder.load(cgutils.gep_inbounds(builder, ts, 0, 1))
+        return builder.add(builder.mul(seconds, ir.Constant(i64, 1_000_000_000)), nanoseconds)
+
+    return types.int64(), codegen
+
+
 @njit(cache=True)
 def _now() -> float:
-    with objmode(t="float64"):
-        t = time.perf_counter()
-    return t
+    """A `time.perf_counter()` reading, from compiled code (tens of nanoseconds)."""
+    return _monotonic_ns() / 1e9
 
 
 @njit(cache=True, inline="always")

@@ -99,3 +99,15 @@ def test_budgets_are_keyword_only_and_checked() -> None:
             SearchBudget(**bad)
     with pytest.raises(PlannerError, match="max_nodes must be non-negative"):
         all_optimal_plans(clique(4), max_nodes=-1)
+
+
+def test_the_kernels_clock_is_perf_counter() -> None:
+    """Deadlines are `time.perf_counter()` readings and the kernels compare their own clock with them."""
+    from planner.search.kernels import _now
+
+    _now()
+    for _ in range(100):
+        before = time.perf_counter()
+        now = _now()
+        assert before <= now <= time.perf_counter()
+
