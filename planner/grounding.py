@@ -232,13 +232,20 @@ class _Grounder:
                           for a in self.schemas]
         self.free = [[p for p in a.parameters if not any(p.name in atom.args for atom in pos)]
                      for a, pos in zip(self.schemas, self.positives)]
-        self.triggers: dict[str, list[_Trigger]] = defaultdict(list)
+        # triggers[predicate][constant positions][constant values] -> the join plans whose
+        # precondition has those constants there: a fact meets only its own (on petri-net-alignment
+        # each of 513 schemas has its own constants, and testing every trigger of the predicate
+        # against every fact took half of the grounding time)
+        self.triggers: dict[str, dict[tuple[int, ...], dict[tuple[str, ...], list[_Trigger]]]] = defaultdict(dict)
         # indexes[predicate][key positions][key values] -> the argument tuples taken so far
         self.indexes: dict[str, dict[tuple[int, ...], dict[tuple[str, ...], list[tuple[str, ...]]]]] = (
             defaultdict(dict))
         for k in range(len(self.schemas)):
             for atom in self.positives[k]:
-                self.triggers[atom.predicate].append(self._plan(k, atom))
+                trig = self._plan(k, atom)
+                positions = tuple(i for i, _ in trig.constants)
+                by_values = self.triggers[atom.predicate].setdefault(positions, {})
+                by_values.setdefault(tuple(c for _, c in trig.constants), []).append(trig)
 
     def _binds(self, atom: Atom, bound: set[str], types: dict[str, str]) -> Binds:
         """The positions of `atom` that are not keys: first occurrences bind, repeats compare."""
@@ -316,12 +323,11 @@ class _Grounder:
             head += 1
             for keys, index in self.indexes.get(pred, {}).items():
                 index.setdefault(tuple([args[i] for i in keys]), []).append(args)
-            for trig in self.triggers.get(pred, ()):
-                if any(args[i] != c for i, c in trig.constants):
-                    continue
-                binding = _bind(args, trig.binds, {})
-                if binding is not None and _passes(trig.tests, binding, self.init):
-                    self._join(trig, 0, binding, emit)
+            for positions, by_values in self.triggers.get(pred, {}).items():
+                for trig in by_values.get(tuple([args[i] for i in positions]), ()):
+                    binding = _bind(args, trig.binds, {})
+                    if binding is not None and _passes(trig.tests, binding, self.init):
+                        self._join(trig, 0, binding, emit)
         ordered = tuple(sorted((i for i in instances.values() if i is not None), key=lambda i: i.name))
         return _Explored(frozenset(reached), ordered, self.init, self.problem.goal)
 
