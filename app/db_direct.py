@@ -11,8 +11,10 @@ a connection checked out of the engine's pool (its connect-time pragmas applied 
 The statements' reads cannot go stale before their one writing statement (see
 `app.services.hot_path`), so on PostgreSQL they run outside a transaction, each committing itself
 (two round trips fewer than BEGIN ... COMMIT, and as durable: the write has committed when it
-returns); on SQLite in a write transaction (this process's writers lock, then BEGIN IMMEDIATE:
-there BEGIN and COMMIT are calls, not round trips, and the lock orders the writers).
+returns); a write of several statements (a plan's submit, `app.services.plan_submit`) calls
+`DirectConnection.begin` before them, and they commit together. On SQLite the whole work runs
+in a write transaction (this process's writers lock, then BEGIN IMMEDIATE: there BEGIN and
+COMMIT are calls, not round trips, and the lock orders the writers).
 DBAPI errors become SQLAlchemy's exception classes (`DBAPIError.instance`), so callers and
 `Database.run` treat them as on every other path (a lost race reruns the full path, a locked or
 lost database is a 503), and a connection the server dropped is invalidated, not reused.
@@ -74,6 +76,16 @@ class DirectConnection:
         self.engine = engine
         self.dialect = engine.dialect
         self.driver = driver
+        self.in_transaction = False  # on PostgreSQL, once `begin` was called
+
+    def begin(self) -> None:
+        """The statements from here on are one transaction, committed when `work` returns a result
+        and rolled back when it returns None or raises: for a write of several statements. Reads
+        before it ran each on its own (PostgreSQL); on SQLite the whole `work` is one transaction
+        already, so this changes nothing there."""
+        if self.dialect.name != "sqlite" and not self.in_transaction:
+            self.driver.autocommit = False  # psycopg opens the transaction with the next statement
+            self.in_transaction = True
 
     def execute(self, statement: DirectStatement, params: Mapping[str, Any]) -> list[tuple[Any, ...]]:
         """The statement's rows, each value as SQLAlchemy's result processing gives it."""
@@ -160,11 +172,29 @@ def _autocommit(engine: Engine, work: Callable[[DirectConnection], T | None]) ->
     with _checked_out(engine) as fairy:
         driver = fairy.driver_connection
         driver.autocommit = True  # each statement commits itself: it has when it returns
+        connection = DirectConnection(engine, driver)
         try:
-            return work(DirectConnection(engine, driver))
+            result = work(connection)
+            if connection.in_transaction:  # `begin` was called: commit or undo its writes
+                _end(engine, driver, commit=result is not None)
+            return result
+        except BaseException:
+            if connection.in_transaction and not driver.closed:
+                try:
+                    driver.rollback()
+                except Exception:
+                    fairy.invalidate()  # a connection in an unknown state never goes back to the pool
+            raise
         finally:
             if not driver.closed:
                 driver.autocommit = False  # as the pool hands connections out
+
+
+def _end(engine: Engine, driver: Any, *, commit: bool) -> None:
+    try:
+        driver.commit() if commit else driver.rollback()
+    except engine.dialect.loaded_dbapi.Error as error:
+        raise _wrapped(engine.dialect, "COMMIT" if commit else "ROLLBACK", {}, error) from error
 
 
 def run_direct_read(engine: Engine, work: Callable[[DirectConnection], T | None]) -> T | None:

@@ -252,7 +252,8 @@ _RENEW = (
             _SLOTS.lease_expires_at < bindparam("renew_before", type_=_SLOTS.lease_expires_at.type)))
     .values(lease_expires_at=bindparam("until", type_=_SLOTS.lease_expires_at.type))
 )
-_COMPLETE = (
+# A submitted assignment's slot made permanent (`app.services.plan_submit` runs it too).
+COMPLETE_SLOT = (
     update(PlanSlot.__table__)
     .where(_SLOTS.assignment_id == bindparam("aid"), _SLOTS.completed_at.is_(None))
     .values(completed_at=bindparam("now", type_=_SLOTS.completed_at.type), lease_expires_at=None)
@@ -276,7 +277,7 @@ def assignments_of(session: Session, participant: Participant) -> list[Assignmen
 
 def complete_slot(session: Session, *, assignment: Assignment, now: datetime) -> bool:
     """Make the assignment's slot permanent; False if the slot is no longer this assignment's."""
-    result = session.connection().execute(_COMPLETE, {"aid": assignment.id, "now": now})
+    result = session.connection().execute(COMPLETE_SLOT, {"aid": assignment.id, "now": now})
     return result.rowcount == 1
 
 

@@ -353,7 +353,17 @@ def submit_questionnaire(session: Session, *, participant: Participant, answers:
 
 
 def needs_questionnaire(participant: Participant, version: StudyVersion | facts.VersionFacts) -> bool:
-    return questions_in_phase(version, participant.phase) > 0
+    return stage_after_plans(version, participant.phase) == "questionnaire"
+
+
+def stage_after_plans(version: StudyVersion | facts.VersionFacts, phase: str) -> str:
+    """Where a participant of `phase` goes once every plan is submitted."""
+    return "questionnaire" if questions_in_phase(version, phase) > 0 else "completed"
+
+
+def completion_code(version: facts.VersionFacts) -> str:
+    """The code a participant who completed is shown (the study's own, else one of their own)."""
+    return version.settings.get("completion_code") or secrets.token_hex(4).upper()
 
 
 def _advance_if_done(session: Session, participant: Participant, now: datetime,
@@ -377,5 +387,5 @@ def _complete(session: Session, participant: Participant, now: datetime) -> None
     version = facts.version_facts(session, participant.study_version_id)
     participant.stage = "completed"
     participant.completed_at = now
-    participant.completion_code = version.settings.get("completion_code") or secrets.token_hex(4).upper()
+    participant.completion_code = completion_code(version)
     session.flush()

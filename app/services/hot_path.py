@@ -45,6 +45,10 @@ class Target:
     study_slug: str
     assignment_id: int
     plan: PlanFacts
+    participant_id: int
+    phase: str
+    version: VersionFacts
+    others_active: tuple[int, ...]  # the participant's other active assignments, in the order they come
 
 
 _STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _SLOTS, _SHOWN_TABLE = (
@@ -56,7 +60,7 @@ _STUDIES, _PARTICIPANTS, _ASSIGNMENTS, _SLOTS, _SHOWN_TABLE = (
 _TARGET = DirectStatement(
     select(_PARTICIPANTS.stage, _PARTICIPANTS.phase, _PARTICIPANTS.study_version_id, _ASSIGNMENTS.id,
            _ASSIGNMENTS.plan_id, _ASSIGNMENTS.position, _ASSIGNMENTS.status, _SLOTS.lease_expires_at,
-           _SLOTS.completed_at, _SLOTS.id)
+           _SLOTS.completed_at, _SLOTS.id, _PARTICIPANTS.id)
     .select_from(Study.__table__)
     .join(Participant.__table__, _PARTICIPANTS.study_id == _STUDIES.id)
     .join(Assignment.__table__, _ASSIGNMENTS.participant_id == _PARTICIPANTS.id)
@@ -144,7 +148,9 @@ def target(connection: DirectConnection, *, slug: str, token: str, assignment_id
     if not step_rules.hold({"stage": mine[0]}, siblings[rows.index(mine)][0], siblings,
                            renew_before=renew_before(version, mine[1], now=now, idle_minutes=idle_minutes)):
         return None  # the full way renews the lease, waits for a replacement, or says what is wrong
-    return Target(study_slug=slug, assignment_id=assignment_id, plan=plan)
+    others = sorted((row[5], row[3]) for row in rows if row[6] == "active" and row[3] != assignment_id)
+    return Target(study_slug=slug, assignment_id=assignment_id, plan=plan, participant_id=mine[10], phase=mine[1],
+                  version=version, others_active=tuple(aid for _, aid in others))
 
 
 def record_shown(connection: DirectConnection, found: Target, *, step: int, now: datetime) -> None:

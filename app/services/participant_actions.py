@@ -19,7 +19,7 @@ from app.db_direct import DirectConnection, run_direct_write
 from app.errors import InvalidInput, StudyUnavailable
 from app.models import Assignment, Participant, Study, StudyVersion
 from app.security import normalize_resume_code
-from app.services import flow, guarded_write, hot_path
+from app.services import flow, guarded_write, hot_path, plan_submit
 from app.services.facts import PlanFacts, plan_facts
 from app.services.participant_pages import (
     current_url,
@@ -198,6 +198,24 @@ def save_label(session: Session, *, slug: str, token: str | None, assignment_id:
 
 def submit_plan(session: Session, *, slug: str, token: str | None, assignment_id: int, plan_key: str,
                 labels: Mapping[str, str], now: datetime, idle_minutes: int) -> Redirect:
+    """Submit a plan: its usual case the short way (`app.services.plan_submit`), else the full way."""
+
+    def short(c: DirectConnection) -> Redirect | None:
+        if not valid_address(slug, token, assignment_id):
+            return None
+        assert token is not None
+        found = hot_path.target(c, slug=slug, token=token, assignment_id=assignment_id, now=now,
+                                idle_minutes=idle_minutes)
+        if found is None:
+            return None
+        _check_plan_key(found.plan, plan_key)
+        url = plan_submit.submit(c, found, labels=flow.parse_plan_labels(labels, len(found.plan.steps)), now=now)
+        return None if url is None else Redirect(url)
+
+    done = run_direct_write(engine_of(session), short)
+    if done is not None:
+        return done
+
     def work(s: Session) -> Redirect:
         study, participant, assignment, plan = _plan_target(s, slug=slug, token=token, assignment_id=assignment_id,
                                                             plan_key=plan_key)

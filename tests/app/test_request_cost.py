@@ -199,3 +199,21 @@ def test_the_plan_page_takes_two_statements_once_its_facts_are_loaded(on_first_p
     full = client.get(plan.url.path)
     assert full.status_code == 200 and full.text == page.text
     assert 'data-step="2"' in page.text or "step-2" in page.text
+
+
+def test_a_plans_submit_after_the_script_stored_its_labels_takes_a_few_statements(
+        on_first_plan: OnPlan, client: TestClient, engine) -> None:  # type: ignore[no-untyped-def]
+    """The submit the plan page's script makes (every label stored already): the participant's
+    assignments, the plan's labels, then the completion's two guarded writes in one transaction
+    (on PostgreSQL BEGIN and COMMIT are round trips: six; the full way took eleven)."""
+    from test_plan_submit import label_by_script, steps_of
+
+    _, plan, _, _ = on_first_plan
+    form = label_by_script(client, plan, {step: 1 for step in range(1, steps_of(plan) + 1)})
+    with statements(client) as sent:
+        r = client.post(plan.url.path, data=form)
+    assert r.status_code == 303 and "/plans/" in r.headers["location"]
+    assert len(sent) == (4 if engine.dialect.name == "sqlite" else 6), sent
+    with Session(engine) as s:
+        slot = s.scalar(select(PlanSlot).where(PlanSlot.completed_at.is_not(None)))
+        assert slot is not None and slot.lease_expires_at is None
