@@ -51,7 +51,7 @@ class AssignmentRules:
     def of(cls, version: VersionFacts | StudyVersion, phase: str, *, idle_minutes: int | None = None) -> AssignmentRules:
         """The phase's rules; `idle_minutes` (the platform's `slot_idle_minutes`) caps the lease,
         so a participant who stops showing steps gives the plans back soon."""
-        s = phase_settings(version.settings, phase)
+        s = version.phase(phase) if isinstance(version, VersionFacts) else phase_settings(version.settings, phase)
         lease = s.lease_minutes
         return cls(s.plans_per_participant, s.participants_per_plan,
                    min(lease, idle_minutes) if idle_minutes else lease)

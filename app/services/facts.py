@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 from weakref import WeakKeyDictionary
 
@@ -22,6 +22,7 @@ from sqlalchemy.orm import Session
 from app.db import engine_of
 from app.models import Plan, StudyVersion
 from app.services.views import VersionView
+from planner.study import SPLITS, PhaseSettings, phase_settings
 
 T = TypeVar("T")
 
@@ -77,6 +78,13 @@ class VersionFacts:
     questionnaire: tuple[Any, ...]
     view: VersionView
     phrasebook: dict[str, str]
+    # Each phase's settings, worked out once: every step's lease check needs its lease length.
+    phases: dict[str, PhaseSettings] = field(default_factory=dict)
+
+    def phase(self, name: str) -> PhaseSettings:
+        """Phase `name`'s settings (`planner.study.phase_settings`, which refuses an unknown phase)."""
+        found = self.phases.get(name)
+        return found if found is not None else phase_settings(self.settings, name)
 
 
 def version_facts(session: Session, version_id: int) -> VersionFacts:
@@ -88,7 +96,8 @@ def version_facts(session: Session, version_id: int) -> VersionFacts:
         assert version is not None  # a foreign key
         return VersionFacts(id=version.id, settings=dict(version.settings),
                             questionnaire=tuple(version.questionnaire), view=version_view(version),
-                            phrasebook=phrasebook_of(version))
+                            phrasebook=phrasebook_of(version),
+                            phases={name: phase_settings(version.settings, name) for name in SPLITS})
 
     return cached(session, ("version", version_id), load)
 
