@@ -35,9 +35,9 @@ import math
 import numpy as np
 from numba import njit
 
-from planner.compiled_states import C_STATES, EMPTY, intern, seed
-from planner.search.blind_kernel import EXPANSIONS, MEMORY, NODES, SOLVED, TIME, UNSOLVABLE
-from planner.search.blind_kernel import applicable, grown, resident, search_result
+from planner.compiled_states import C_STATES, EMPTY, intern
+from planner.search.blind_kernel import EXPANSIONS, SOLVED, TIME, UNSOLVABLE
+from planner.search.blind_kernel import applicable, apply, grown, is_goal, search_result, spend_node, states_for
 from planner.search.budget import OutOfTime, SearchBudget
 from planner.search.heuristics import RelaxedHeuristic
 from planner.search.kernels import CHECK_WORK as EVALUATION_WORK
@@ -119,6 +119,14 @@ def _pop(heap, size, e_f, e_h):  # pragma: no cover - compiled
         i = child
     heap[i] = entry
     return top
+
+
+@njit(cache=True)
+def _entries_for(e_cap, n_entries, size, e_f, e_h, e_state, e_g, heap):  # pragma: no cover - compiled
+    """The open list's arrays with room for `e_cap` entries (the first `n_entries`, and the
+    heap's first `size`, kept)."""
+    return (grown(e_f, e_cap, n_entries), grown(e_h, e_cap, n_entries), grown(e_state, e_cap, n_entries),
+            grown(e_g, e_cap, n_entries), grown(heap, e_cap, size))
 
 
 @njit(cache=True)
@@ -244,11 +252,7 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
             continue
         if n_entries + 1 > e_cap:
             e_cap *= 2
-            e_f = grown(e_f, e_cap, n_entries)
-            e_h = grown(e_h, e_cap, n_entries)
-            e_state = grown(e_state, e_cap, n_entries)
-            e_g = grown(e_g, e_cap, n_entries)
-            heap = grown(heap, e_cap, size)
+            e_f, e_h, e_state, e_g, heap = _entries_for(e_cap, n_entries, size, e_f, e_h, e_state, e_g, heap)
         if gs + known > e_f[top]:
             n = n_entries
             n_entries += 1
@@ -258,58 +262,32 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
             e_g[n] = gs
             size = _push(heap, size, e_f, e_h, n)
             continue
-        if goal_possible:
-            goal = True
-            for w in range(width):
-                if row[w] & goal_pos[w] != goal_pos[w] or row[w] & goal_neg[w] != 0:
-                    goal = False
-                    break
-            if goal:
-                return SOLVED, expanded, nodes, next_memory, sid, parent, via
+        if goal_possible and is_goal(row, goal_pos, goal_neg):
+            return SOLVED, expanded, nodes, next_memory, sid, parent, via
         if max_expansions >= 0 and expanded >= max_expansions:
             return EXPANSIONS, expanded, nodes, next_memory, -1, parent, via
-        nodes += 1
-        if max_nodes >= 0 and nodes > max_nodes:
-            return NODES, expanded, nodes, next_memory, -1, parent, via
-        if memory_limit >= 0 and nodes >= next_memory:
-            next_memory = nodes + memory_every
-            now = resident()
-            if now >= 0 and now - memory_baseline > memory_limit:
-                return MEMORY, expanded, nodes, next_memory, -1, parent, via
+        stop, nodes, next_memory = spend_node(nodes, next_memory, max_nodes, memory_limit, memory_baseline,
+                                              memory_every)
+        if stop >= 0:
+            return stop, expanded, nodes, next_memory, -1, parent, via
         expanded += 1
 
         n_found = applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
                               key_start, key_word, key_mask, key_child)
         work += n_found
         count = counters[C_STATES]
-        if count + n_found > cap:  # grow the states (and their table) to fit every successor
-            new_cap = 2 * cap
-            while count + n_found > new_cap:
-                new_cap *= 2
-            words = np.empty((new_cap, width), dtype=np.uint64)
-            words[:count] = st_words[:count]
-            st_words = words
-            st_table = np.full(4 * new_cap, EMPTY, dtype=np.int64)
-            seed(st_words, st_table, count)
-            g = grown(g, new_cap, count)
-            hval = grown(hval, new_cap, count)
-            parent = grown(parent, new_cap, count)
-            via = grown(via, new_cap, count)
-            cap = new_cap
+        if count + n_found > cap:  # room for every successor
+            st_words, st_table, cap = states_for(st_words, st_table, count, count + n_found)
+            g = grown(g, cap, count)
+            hval = grown(hval, cap, count)
+            parent = grown(parent, cap, count)
+            via = grown(via, cap, count)
         if n_entries + n_found > e_cap:
             e_cap = 2 * (n_entries + n_found)
-            e_f = grown(e_f, e_cap, n_entries)
-            e_h = grown(e_h, e_cap, n_entries)
-            e_state = grown(e_state, e_cap, n_entries)
-            e_g = grown(e_g, e_cap, n_entries)
-            heap = grown(heap, e_cap, size)
+            e_f, e_h, e_state, e_g, heap = _entries_for(e_cap, n_entries, size, e_f, e_h, e_state, e_g, heap)
         for i in range(n_found):
             a = found[i]
-            for w in range(width):
-                child[w] = row[w]
-            for j in range(eff_start[a], eff_start[a + 1]):
-                w = eff_word[j]
-                child[w] = (child[w] & keep[j]) | add[j]
+            apply(row, child, a, eff_start, eff_word, keep, add)
             before = counters[C_STATES]
             c = intern(child, st_words, st_table, counters)
             gc = gs + cost[a]

@@ -119,6 +119,56 @@ def applicable(row, found, stack, care_start, care_word, care, want, move_start,
 
 
 @njit(cache=True)
+def is_goal(row, goal_pos, goal_neg):  # pragma: no cover - compiled
+    """Whether the state in `row` has every positive goal atom and no negative one."""
+    for w in range(row.shape[0]):
+        if row[w] & goal_pos[w] != goal_pos[w] or row[w] & goal_neg[w] != 0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def spend_node(nodes, next_memory, max_nodes, memory_limit, memory_baseline, memory_every):  # pragma: no cover
+    """`SearchBudget.count_node` in compiled code: (NODES, MEMORY or -1 to go on, nodes, next
+    memory reading)."""
+    nodes += 1
+    if max_nodes >= 0 and nodes > max_nodes:
+        return NODES, nodes, next_memory
+    if memory_limit >= 0 and nodes >= next_memory:
+        next_memory = nodes + memory_every
+        now = resident()
+        if now >= 0 and now - memory_baseline > memory_limit:
+            return MEMORY, nodes, next_memory
+    return -1, nodes, next_memory
+
+
+@njit(cache=True)
+def states_for(st_words, st_table, count, needed):  # pragma: no cover - compiled
+    """The state rows and their table, doubled until `needed` rows fit (the first `count` kept):
+    (rows, table, capacity)."""
+    cap = st_words.shape[0]
+    if needed <= cap:
+        return st_words, st_table, cap
+    while needed > cap:
+        cap *= 2
+    words = np.empty((cap, st_words.shape[1]), dtype=np.uint64)
+    words[:count] = st_words[:count]
+    table = np.full(4 * cap, EMPTY, dtype=np.int64)  # at least twice the ids it indexes
+    seed(words, table, count)
+    return words, table, cap
+
+
+@njit(cache=True)
+def apply(row, child, a, eff_start, eff_word, keep, add):  # pragma: no cover - compiled
+    """The successor of the state in `row` by action `a`, into `child`."""
+    for w in range(row.shape[0]):
+        child[w] = row[w]
+    for j in range(eff_start[a], eff_start[a + 1]):
+        w = eff_word[j]
+        child[w] = (child[w] & keep[j]) | add[j]
+
+
+@njit(cache=True)
 def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # pragma: no cover - compiled
     """The search (see the module docstring): (code, expanded, nodes, next memory check, goal
     state id, parent ids, action ids); state 0 is init and has parent -1."""
@@ -182,43 +232,25 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # p
                     return TIME, expanded, nodes, next_memory, -1, parent, via
             for w in range(width):
                 row[w] = st_words[sid, w]
-            if goal_possible:
-                goal = True
-                for w in range(width):
-                    if row[w] & goal_pos[w] != goal_pos[w] or row[w] & goal_neg[w] != 0:
-                        goal = False
-                        break
-                if goal:
-                    return SOLVED, expanded, nodes, next_memory, sid, parent, via
+            if goal_possible and is_goal(row, goal_pos, goal_neg):
+                return SOLVED, expanded, nodes, next_memory, sid, parent, via
             if max_expansions >= 0 and expanded >= max_expansions:
                 return EXPANSIONS, expanded, nodes, next_memory, -1, parent, via
-            nodes += 1
-            if max_nodes >= 0 and nodes > max_nodes:
-                return NODES, expanded, nodes, next_memory, -1, parent, via
-            if memory_limit >= 0 and nodes >= next_memory:
-                next_memory = nodes + memory_every
-                now = resident()
-                if now >= 0 and now - memory_baseline > memory_limit:
-                    return MEMORY, expanded, nodes, next_memory, -1, parent, via
+            stop, nodes, next_memory = spend_node(nodes, next_memory, max_nodes, memory_limit, memory_baseline,
+                                                  memory_every)
+            if stop >= 0:
+                return stop, expanded, nodes, next_memory, -1, parent, via
             expanded += 1
 
             n_found = applicable(row, found, stack, care_start, care_word, care, want, move_start, moves,
                                   key_start, key_word, key_mask, key_child)
             work += n_found
             count = counters[C_STATES]
-            if count + n_found > cap:  # grow the states (and their table) to fit every successor
-                new_cap = 2 * cap
-                while count + n_found > new_cap:
-                    new_cap *= 2
-                words = np.empty((new_cap, width), dtype=np.uint64)
-                words[:count] = st_words[:count]
-                st_words = words
-                st_table = np.full(4 * new_cap, EMPTY, dtype=np.int64)
-                seed(st_words, st_table, count)
-                g = grown(g, new_cap, count)
-                parent = grown(parent, new_cap, count)
-                via = grown(via, new_cap, count)
-                cap = new_cap
+            if count + n_found > cap:  # room for every successor
+                st_words, st_table, cap = states_for(st_words, st_table, count, count + n_found)
+                g = grown(g, cap, count)
+                parent = grown(parent, cap, count)
+                via = grown(via, cap, count)
             if n_entries + n_found > e_cap:
                 e_cap = 2 * (n_entries + n_found)
                 e_state = grown(e_state, e_cap, n_entries)
@@ -227,11 +259,7 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits):  # p
             last = -1
             for i in range(n_found):
                 a = found[i]
-                for w in range(width):
-                    child[w] = row[w]
-                for j in range(eff_start[a], eff_start[a + 1]):
-                    w = eff_word[j]
-                    child[w] = (child[w] & keep[j]) | add[j]
+                apply(row, child, a, eff_start, eff_word, keep, add)
                 before = counters[C_STATES]
                 c = intern(child, st_words, st_table, counters)
                 gc = gs + cost[a]

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 from hypothesis import given
-from search_tasks import TINY, chains, clique, tiny_task, toggles
+from search_tasks import TINY, chains
+from test_blind_kernel import source_task
 from test_search import ipc_task
 from test_search_kernels import CORPUS
 from test_search_properties import SETTINGS, tasks
@@ -32,14 +33,6 @@ SOURCES = [*TINY, "gripper/prob01", "blocks/probBLOCKS-4-0", "transport-opt08-st
            "parcprinter-opt11-strips/p01", "elevators-opt08-strips/p02", "chains", "clique", "toggles"]
 
 
-def _source(name: str) -> Task:
-    made = {"chains": lambda: chains(2, 40),  # 82 fluent atoms: two words per state
-            "clique": lambda: clique(6), "toggles": lambda: toggles(6)}  # zero-cost cycles
-    if name in made:
-        return made[name]()
-    return tiny_task(name) if name in TINY else ipc_task(name)
-
-
 def _both(task: Task, heuristic: str, **limits) -> tuple[tuple, tuple]:
     """(compiled, reference): status, plan, cost, expansions, what stopped it, nodes counted."""
     gen = SuccessorGenerator(task)
@@ -54,7 +47,7 @@ def _both(task: Task, heuristic: str, **limits) -> tuple[tuple, tuple]:
 @pytest.mark.parametrize("heuristic", ["hmax", "lmcut"])
 @pytest.mark.parametrize("source", SOURCES)
 def test_the_compiled_search_is_the_reference_search(source: str, heuristic: str) -> None:
-    compiled, reference = _both(_source(source), heuristic)
+    compiled, reference = _both(source_task(source), heuristic)
     assert compiled == reference
     assert compiled[0] == ("unsolvable" if source == "locked" else "solved")
 
@@ -69,7 +62,7 @@ def test_the_compiled_search_is_the_reference_search_on_random_tasks(task: Task)
 
 @pytest.mark.parametrize("source", ["gripper/prob01", "elevators-opt08-strips/p02", "toggles"])
 def test_expansion_and_node_budgets_stop_it_where_they_stop_the_reference(source: str) -> None:
-    task = _source(source)
+    task = source_task(source)
     for k in (0, 1, 2, 7):
         for limit in ("max_expansions", "max_nodes"):
             compiled, reference = _both(task, "lmcut", **{limit: k})

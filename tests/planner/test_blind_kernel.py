@@ -25,7 +25,8 @@ SOURCES = [*TINY, "gripper/prob01", "blocks/probBLOCKS-4-0", "transport-opt08-st
            "parcprinter-opt11-strips/p01", "chains", "clique", "toggles"]
 
 
-def _source(name: str) -> Task:
+def source_task(name: str) -> Task:
+    """The task a name of SOURCES (or of TINY or the IPC list) stands for."""
     made = {"chains": lambda: chains(2, 40),  # 82 fluent atoms: two words per state
             "clique": lambda: clique(6), "toggles": lambda: toggles(6)}  # zero-cost cycles
     if name in made:
@@ -45,7 +46,7 @@ def _both(task: Task, **limits) -> tuple[tuple, tuple]:
 
 @pytest.mark.parametrize("source", SOURCES)
 def test_the_compiled_search_is_the_reference_search(source: str) -> None:
-    task = _source(source)
+    task = source_task(source)
     compiled, reference = _both(task)
     assert compiled == reference
     assert compiled[0] == ("unsolvable" if source == "locked" else "solved")
@@ -53,7 +54,7 @@ def test_the_compiled_search_is_the_reference_search(source: str) -> None:
 
 @pytest.mark.parametrize("source", ["corridor", "parcprinter-opt11-strips/p01", "clique"])
 def test_expansion_and_node_budgets_stop_it_where_they_stop_the_reference(source: str) -> None:
-    task = _source(source)
+    task = source_task(source)
     for k in (0, 1, 2, 7):
         compiled, reference = _both(task, max_expansions=k)
         assert compiled == reference
