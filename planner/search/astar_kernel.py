@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from planner.compiled_states import C_STATES, EMPTY, intern
+from planner.compiled_states import C_STATES, EMPTY, intern, popcount
 from planner.search.blind_kernel import EXPANSIONS, SOLVED, TIME, UNSOLVABLE
 from planner.search.blind_kernel import applicable, apply, grown, is_goal, search_result, spend_node, states_for
 from planner.search.budget import OutOfTime, SearchBudget
@@ -83,8 +83,12 @@ def _before(e_f, e_h, a, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _push(heap, size, e_f, e_h, entry):  # pragma: no cover - compiled
-    """Add `entry` to the binary heap of `size` entries; the new size."""
+def _push(heap, size, e_f, e_h, e_state, e_g, entry, f, h, state, g):  # pragma: no cover - compiled
+    """Fill entry number `entry` and add it to the binary heap of `size` entries; the new size."""
+    e_f[entry] = f
+    e_h[entry] = h
+    e_state[entry] = state
+    e_g[entry] = g
     i = size
     while i > 0:
         up = (i - 1) >> 1
@@ -143,7 +147,7 @@ def _evaluate_row(row, relaxed_index, unsolvable, h_args, ws):  # pragma: no cov
         while bits:
             low = bits & (~bits + one)
             bits ^= low
-            j = base + _log2(low)
+            j = base + popcount(low - one)  # the set bit's index
             atom = relaxed_index[j]
             if atom >= 0:
                 state_atoms[n_state] = atom
@@ -155,25 +159,6 @@ def _evaluate_row(row, relaxed_index, unsolvable, h_args, ws):  # pragma: no cov
     if value == DEAD_END:
         return DEAD
     return value
-
-
-@njit(cache=True, inline="always")
-def _log2(low):  # pragma: no cover - compiled
-    """The index of the one set bit of the uint64 `low`."""
-    i = 0
-    if low >= np.uint64(1) << np.uint64(32):
-        low >>= np.uint64(32)
-        i += 32
-    if low >= np.uint64(1) << np.uint64(16):
-        low >>= np.uint64(16)
-        i += 16
-    if low >= np.uint64(1) << np.uint64(8):
-        low >>= np.uint64(8)
-        i += 8
-    while low > np.uint64(1):
-        low >>= np.uint64(1)
-        i += 1
-    return i
 
 
 @njit(cache=True)
@@ -250,17 +235,12 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
             hval[sid] = known
         if known == DEAD:
             continue
-        if n_entries + 1 > e_cap:
-            e_cap *= 2
-            e_f, e_h, e_state, e_g, heap = _entries_for(e_cap, n_entries, size, e_f, e_h, e_state, e_g, heap)
         if gs + known > e_f[top]:
-            n = n_entries
+            if n_entries + 1 > e_cap:
+                e_cap *= 2
+                e_f, e_h, e_state, e_g, heap = _entries_for(e_cap, n_entries, size, e_f, e_h, e_state, e_g, heap)
+            size = _push(heap, size, e_f, e_h, e_state, e_g, n_entries, gs + known, known, sid, gs)
             n_entries += 1
-            e_f[n] = gs + known
-            e_h[n] = known
-            e_state[n] = sid
-            e_g[n] = gs
-            size = _push(heap, size, e_f, e_h, n)
             continue
         if goal_possible and is_goal(row, goal_pos, goal_neg):
             return SOLVED, expanded, nodes, next_memory, sid, parent, via
@@ -303,11 +283,6 @@ def search(init, goal_pos, goal_neg, goal_possible, actions, tree, limits, unsol
                 continue
             if hc == UNKNOWN:
                 hc = known - cost[a] if known > cost[a] else 0
-            n = n_entries
+            size = _push(heap, size, e_f, e_h, e_state, e_g, n_entries, gc + hc, hc, c, gc)
             n_entries += 1
-            e_f[n] = gc + hc
-            e_h[n] = hc
-            e_state[n] = c
-            e_g[n] = gc
-            size = _push(heap, size, e_f, e_h, n)
     return UNSOLVABLE, expanded, nodes, next_memory, -1, parent, via
