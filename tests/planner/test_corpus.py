@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import gc
 import multiprocessing
 import re
 import time
@@ -132,10 +133,27 @@ def test_the_corpus_is_all_there() -> None:
 def _plan_in_child(task: Task, conn: multiprocessing.connection.Connection) -> None:
     from planner.search import optimal_plan
 
+    collecting = _GarbageCollections()
+    gc.callbacks.append(collecting)
     started = time.perf_counter()
     result = optimal_plan(task, time_limit=PLAN_TIME_LIMIT)
-    conn.send((result.status, time.perf_counter() - started, result.cost))
+    conn.send((result.status, time.perf_counter() - started, result.cost, collecting.seconds))
     conn.close()
+
+
+class _GarbageCollections:
+    """A `gc.callbacks` entry that adds up the seconds the collector ran, so an overrun can say
+    whether the collector, rather than the search, spent them."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._start = 0.0
+
+    def __call__(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._start = time.perf_counter()
+        else:
+            self.seconds += time.perf_counter() - self._start
 
 
 @functools.cache
@@ -156,13 +174,22 @@ def _plan_fault(task: Task) -> str | None:
     receiver, sender = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_plan_in_child, args=(task, sender), daemon=True)
     started = time.perf_counter()
-    child.start()
+    # The child inherits the suite's whole heap (a gigabyte and more by the time this file runs
+    # after the web and browser tests). A full collection in the child walks all of it, writing
+    # to every page it touches, so each page is copied: over a second on this machine, inside
+    # the time limit. Frozen objects are left out of the child's collections; the parent's own
+    # collections take them back once the child is started.
+    gc.freeze()
+    try:
+        child.start()
+    finally:
+        gc.unfreeze()
     sender.close()
     try:
         if not receiver.poll(HARD_DEADLINE):
             return (f"planning with a {PLAN_TIME_LIMIT:g} s time limit was still running after "
                     f"{HARD_DEADLINE:g} s: the limit did not hold")
-        status, seconds, cost = receiver.recv()
+        status, seconds, cost, collecting = receiver.recv()
     except EOFError:
         return f"the planner died (exit code {child.exitcode}) after {time.perf_counter() - started:.1f} s"
     finally:
@@ -171,7 +198,8 @@ def _plan_fault(task: Task) -> str | None:
     if status not in ("solved", "unsolvable", "timeout") or (cost is not None) != (status == "solved"):
         return f"unexpected outcome {status!r} (cost {cost})"
     if seconds > PLAN_TIME_LIMIT + PLAN_SLACK:
-        return f"{status} after {seconds:.1f} s with a {PLAN_TIME_LIMIT:g} s time limit"
+        return (f"{status} after {seconds:.1f} s with a {PLAN_TIME_LIMIT:g} s time limit "
+                f"({collecting:.1f} s of it collecting garbage)")
     return None
 
 
