@@ -141,6 +141,22 @@ def _register_sqlite_writers(engine: Engine, timeout: float) -> None:
         _SQLITE_WRITERS.setdefault(str(engine.url.database), _Writers(threading.Lock(), timeout))
 
 
+def end_reads(session: Session) -> None:
+    """End the transaction a request's reads left open with COMMIT rather than the ROLLBACK that
+    closing the session sends.
+
+    Both end a read-only transaction alike, but psycopg deallocates every statement it had
+    prepared on the connection at a ROLLBACK. The short way's statements (`app.services.hot_path`,
+    `guarded_write`) run on the same pooled connections, and each read-only page a participant
+    loaded sent them back to being parsed and planned again (over a millisecond each for the
+    guarded label write): a third of them were re-planned in a 500-participant launch. Writes
+    go through `write_transaction` and are committed there; a session that still holds ORM
+    changes nobody committed is rolled back as before, never committed by this.
+    """
+    if session.in_transaction() and not (session.new or session.dirty or session.deleted):
+        session.commit()
+
+
 @contextmanager
 def write_transaction(session: Session) -> Iterator[Session]:
     """One write transaction on `session`: committed on success, rolled back on any error.
@@ -298,7 +314,9 @@ class Database:
     def _in_session(self, work: Callable[..., T], kwargs: dict[str, Any]) -> T:
         try:
             with self.sessions() as session:
-                return work(session, **kwargs)
+                result = work(session, **kwargs)
+                end_reads(session)
+                return result
         except Exception as error:
             if is_unavailable(error):
                 raise DatabaseBusy() from error

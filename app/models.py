@@ -230,6 +230,10 @@ class Assignment(Base):
         UniqueConstraint("participant_id", "plan_id"),
         CheckConstraint("status IN ('active', 'completed', 'lapsed')", name="status"),
         CheckConstraint("position >= 1", name="position"),
+        # Every "shown" and label checks that none of the participant's plans lapsed
+        # (`step_rules`); without it PostgreSQL answered that by reading every assignment.
+        Index("ix_assignments_lapsed", "participant_id", postgresql_where=text("status = 'lapsed'"),
+              sqlite_where=text("status = 'lapsed'")),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)

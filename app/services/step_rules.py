@@ -16,12 +16,13 @@ it unknown where Python says True); a comparison with a missing (NULL) value is 
 from __future__ import annotations
 
 import operator
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
-from sqlalchemy import and_, bindparam, exists, or_, select
+from sqlalchemy import and_, bindparam, exists, literal_column, or_, select
 from sqlalchemy.sql import ColumnElement
 
 from app.models import Assignment, PlanSlot
@@ -64,11 +65,24 @@ class Param(Expr):
     name: str
 
 
+_WORD = re.compile(r"[a-z_]+")
+
+
+def _constant(value: Any, column: Any) -> Any:
+    """A rule's constant as SQL text, not a parameter: PostgreSQL then plans the statement once
+    per connection (a generic plan matches the custom ones only when it sees the states it
+    compares with), and it can use the partial index on lapsed assignments. The constants are
+    the code's own state names, so the quoting cannot be wrong."""
+    if not isinstance(value, str) or not _WORD.fullmatch(value):
+        raise TypeError(f"a rule compares with a state name, not {value!r}")
+    return literal_column(f"'{value}'", type_=column.type)
+
+
 def _operands(left: Expr, right: Expr | Any, tables: Tables) -> tuple[Any, Any]:
     column = left.sql(tables)
     if isinstance(right, Param):
         return column, bindparam(right.name, type_=column.type)
-    return column, right.sql(tables) if isinstance(right, Expr) else right
+    return column, right.sql(tables) if isinstance(right, Expr) else _constant(right, column)
 
 
 def _value(right: Expr | Any, scope: Scope, params: Mapping[str, Any]) -> Any:

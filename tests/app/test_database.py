@@ -3,6 +3,7 @@ database-level guarantees (unique participant per study id, one slot per assignm
 
 from __future__ import annotations
 
+import asyncio
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ from sqlalchemy.orm import Session
 from webtest_support import import_into, sqlite_settings, tiny_study
 
 from app.config import DEVELOPMENT_SECRET, Settings
-from app.db import make_engine
+from app.db import Database, make_engine
 from app.main import create_app
 from app.migrate import downgrade, head_revision, migration_status, upgrade
 from app.models import Base, Participant, Study, StudyVersion
@@ -31,10 +32,13 @@ def _check_schema(settings: Settings) -> None:
         assert status.up_to_date and status.current == head_revision()
         names = set(inspect(engine).get_table_names())
         assert TABLES <= names and "alembic_version" in names
-        # The migrations create exactly what the models describe.
+        # The migrations create exactly what the models describe: the columns, and the indexes
+        # the queries rely on (a model's index that no migration makes is a slow launch).
         for table in Base.metadata.sorted_tables:
             columns = {c["name"] for c in inspect(engine).get_columns(table.name)}
             assert columns == {c.name for c in table.columns}, table.name
+            indexes = {ix["name"] for ix in inspect(engine).get_indexes(table.name)}
+            assert {ix.name for ix in table.indexes} <= indexes, table.name
         assert upgrade(settings).up_to_date  # running again is a no-op
     finally:
         engine.dispose()
@@ -125,3 +129,46 @@ def test_healthz_reports_the_database(settings: Settings, tmp_path: Path) -> Non
     with TestClient(create_app(dead)) as client:
         r = client.get("/healthz")
         assert r.status_code == 503 and r.json()["database"] == "unreachable"
+
+
+def test_a_read_only_request_keeps_the_statements_postgresql_prepared(pg_url: str) -> None:
+    """A page that only reads ends its transaction without a ROLLBACK, at which psycopg drops
+    every prepared statement of the connection: the participant's short-way writes, sharing
+    the pool's connections, were parsed and planned anew after each such page."""
+    settings = Settings(environment="test", database_url=pg_url, secret_key="s" * 40, db_threads=1)
+    database = Database(settings)  # one thread, one pooled connection: both requests share it
+
+    def read_often(session: Session) -> None:
+        for n in range(8):  # psycopg prepares a statement from its fifth run on
+            session.execute(text("SELECT :n + 1"), {"n": n})
+
+    def prepared(session: Session) -> int:
+        return session.execute(text("SELECT count(*) FROM pg_prepared_statements")).scalar_one()
+
+    try:
+        asyncio.run(database.run(read_often))
+        assert asyncio.run(database.run(prepared)) >= 1
+    finally:
+        database.dispose()
+
+
+def test_a_request_that_fails_still_rolls_back(tmp_path: Path) -> None:
+    """Ending a request's reads with COMMIT never commits what a failing request wrote."""
+    settings = sqlite_settings(tmp_path)
+    upgrade(settings)
+    database = Database(settings)
+
+    def write_then_fail(session: Session) -> None:
+        session.execute(text("INSERT INTO studies (slug, is_open, current_phase, assignment_seq, created_at) "
+                             "VALUES ('lost', 1, 'train', 0, '2026-01-01')"))
+        raise RuntimeError("the request failed")
+
+    def slugs(session: Session) -> list[str]:
+        return list(session.execute(text("SELECT slug FROM studies")).scalars())
+
+    try:
+        with pytest.raises(RuntimeError):
+            asyncio.run(database.run(write_then_fail))
+        assert asyncio.run(database.run(slugs)) == []
+    finally:
+        database.dispose()

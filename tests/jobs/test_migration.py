@@ -1,5 +1,6 @@
-"""Migrations 0006 (jobs, job_tasks, model_versions, publications) and 0007 (the study
-version's package archive) go down and up again cleanly on SQLite and PostgreSQL."""
+"""Migrations 0006 (jobs, job_tasks, model_versions, publications), 0007 (the study version's
+package archive) and 0008 (the index of lapsed assignments) go down and up again cleanly on
+SQLite and PostgreSQL."""
 
 from __future__ import annotations
 
@@ -21,6 +22,14 @@ def _tables(settings: Settings) -> set[str]:
         engine.dispose()
 
 
+def _indexes(settings: Settings, table: str) -> set[str]:
+    engine = make_engine(settings)
+    try:
+        return {ix["name"] for ix in inspect(engine).get_indexes(table)}
+    finally:
+        engine.dispose()
+
+
 def _columns(settings: Settings, table: str) -> set[str]:
     engine = make_engine(settings)
     try:
@@ -30,12 +39,16 @@ def _columns(settings: Settings, table: str) -> set[str]:
 
 
 @pytest.mark.parametrize("backend", ["sqlite_settings", "pg_settings"])
-def test_0006_and_0007_downgrade_and_upgrade(backend: str, request: pytest.FixtureRequest) -> None:
+def test_0006_to_0008_downgrade_and_upgrade(backend: str, request: pytest.FixtureRequest) -> None:
     settings: Settings = request.getfixturevalue(backend)
     assert TABLES <= _tables(settings) and "package_zip" in _columns(settings, "study_versions")
+    assert "ix_assignments_lapsed" in _indexes(settings, "assignments")
+    assert downgrade(settings, "-1").current == "0007"
+    assert "ix_assignments_lapsed" not in _indexes(settings, "assignments")
     assert downgrade(settings, "-1").current == "0006"
     assert "package_zip" not in _columns(settings, "study_versions")
     assert downgrade(settings, "-1").current != "0006"
     assert not TABLES & _tables(settings)
-    assert upgrade(settings).current == "0007"
+    assert upgrade(settings).current == "0008"
     assert TABLES <= _tables(settings) and "package_zip" in _columns(settings, "study_versions")
+    assert "ix_assignments_lapsed" in _indexes(settings, "assignments")
