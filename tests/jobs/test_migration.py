@@ -4,8 +4,11 @@ SQLite and PostgreSQL."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 from sqlalchemy import inspect
+from sqlalchemy.engine import Inspector
 
 from app.config import Settings
 from app.db import make_engine
@@ -14,28 +17,24 @@ from app.migrate import downgrade, upgrade
 TABLES = {"jobs", "job_tasks", "model_versions", "publications"}
 
 
-def _tables(settings: Settings) -> set[str]:
+def _inspected(settings: Settings, look: Callable[[Inspector], set[str]]) -> set[str]:
     engine = make_engine(settings)
     try:
-        return set(inspect(engine).get_table_names())
+        return look(inspect(engine))
     finally:
         engine.dispose()
+
+
+def _tables(settings: Settings) -> set[str]:
+    return _inspected(settings, lambda schema: set(schema.get_table_names()))
 
 
 def _indexes(settings: Settings, table: str) -> set[str]:
-    engine = make_engine(settings)
-    try:
-        return {ix["name"] for ix in inspect(engine).get_indexes(table)}
-    finally:
-        engine.dispose()
+    return _inspected(settings, lambda schema: {ix["name"] for ix in schema.get_indexes(table)})
 
 
 def _columns(settings: Settings, table: str) -> set[str]:
-    engine = make_engine(settings)
-    try:
-        return {c["name"] for c in inspect(engine).get_columns(table)}
-    finally:
-        engine.dispose()
+    return _inspected(settings, lambda schema: {c["name"] for c in schema.get_columns(table)})
 
 
 @pytest.mark.parametrize("backend", ["sqlite_settings", "pg_settings"])
