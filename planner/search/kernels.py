@@ -34,7 +34,8 @@ from numba.extending import intrinsic
 DEAD_END = -1
 INTERRUPTED = -2
 CLOCK_MONOTONIC = time.CLOCK_MONOTONIC
-#: Work units between clock readings: about 0.1-1 ms of kernel time, against ~1 us per reading.
+#: Work units between clock readings: about 0.1-1 ms of kernel time, against tens of nanoseconds
+#: per reading (`_now`).
 CHECK_WORK = 1 << 17
 
 

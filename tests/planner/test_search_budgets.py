@@ -110,4 +110,3 @@ def test_the_kernels_clock_is_perf_counter() -> None:
         before = time.perf_counter()
         now = _now()
         assert before <= now <= time.perf_counter()
-
