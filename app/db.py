@@ -149,9 +149,10 @@ def end_reads(session: Session) -> None:
     prepared on the connection at a ROLLBACK. The short way's statements (`app.services.hot_path`,
     `guarded_write`) run on the same pooled connections, and each read-only page a participant
     loaded sent them back to being parsed and planned again (over a millisecond each for the
-    guarded label write): a third of them were re-planned in a 500-participant launch. Writes
-    go through `write_transaction` and are committed there; a session that still holds ORM
-    changes nobody committed is rolled back as before, never committed by this.
+    guarded label write): a third of them were re-planned in a 500-participant launch. What is
+    left open here is reads: every write goes through `write_transaction`, which commits it (and,
+    like this, commits the reads it finds open). A session still holding ORM changes it never
+    flushed, which only a bug leaves, is rolled back as before rather than committed.
     """
     if session.in_transaction() and not (session.new or session.dirty or session.deleted):
         session.commit()
