@@ -15,7 +15,7 @@ from datetime import timedelta
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
-from webtest_support import Walker, csrf_of, import_into, tiny_study
+from webtest_support import Walker, csrf_of, import_into, tiny_study, without_form_token
 
 from app.config import Settings
 from app.db import make_engine, make_session_factory, run_write
@@ -30,11 +30,6 @@ def resume_code(html: str) -> str:
     return match.group(1)
 
 
-def normalized(html: str) -> str:
-    """A page without its per-request form token."""
-    return re.sub(r'name="csrf" value="[^"]+"', "", html)
-
-
 def test_a_pid_alone_opens_no_session_and_reveals_nothing(settings: Settings, client: TestClient) -> None:
     import_into(settings, tiny_study(plans=6, k=2, n=3))
     real = Walker(client, pid="REALPID1")
@@ -44,7 +39,7 @@ def test_a_pid_alone_opens_no_session_and_reveals_nothing(settings: Settings, cl
     unknown = stranger.get("/s/tiny", params={"PROLIFIC_PID": "NOBODY99"})
     # Same status, same page (apart from the PID echoed into the form) whether the PID exists or not.
     assert known.status_code == unknown.status_code == 200
-    assert normalized(known.text).replace("REALPID1", "X") == normalized(unknown.text).replace("NOBODY99", "X")
+    assert without_form_token(known.text).replace("REALPID1", "X") == without_form_token(unknown.text).replace("NOBODY99", "X")
     assert "explicable_p_tiny" not in stranger.cookies
     # Consenting with the PID does not hand over the session either.
     r = stranger.post("/s/tiny/consent", data={"csrf": csrf_of(known.text), "decision": "consent",

@@ -16,7 +16,7 @@ from datetime import timedelta
 from fastapi.testclient import TestClient
 from sqlalchemy import event, select, update
 from sqlalchemy.orm import Session
-from webtest_support import OnPlan
+from webtest_support import OnPlan, without_form_token
 
 from app.clock import utcnow
 from app.config import Settings
@@ -197,7 +197,7 @@ def test_the_plan_page_takes_two_statements_once_its_facts_are_loaded(on_first_p
     assert page.status_code == 200 and len(sent) == 2, sent
     facts._CACHES.clear()  # the full way, which loads the facts again
     full = client.get(plan.url.path)
-    assert full.status_code == 200 and full.text == page.text
+    assert full.status_code == 200 and without_form_token(full.text) == without_form_token(page.text)
     assert 'data-step="2"' in page.text or "step-2" in page.text
 
 

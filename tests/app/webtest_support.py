@@ -177,6 +177,12 @@ def csrf_of(html: str) -> str:
     return match.group(1)
 
 
+def without_form_token(html: str) -> str:
+    """A page without its form token, which carries the second it was made in: two renderings of
+    the same page compare equal even when a second ticks between them."""
+    return CSRF.sub("", html)
+
+
 def plan_form(html: str) -> tuple[str, str]:
     """A plan page's form token and plan key: the two fields every form on the page posts."""
     key = PLAN_KEY.search(html)

@@ -53,13 +53,14 @@ def test_a_failing_task_fails_the_job_with_its_error_and_keeps_the_others_result
     assert "told to fail" in done.log
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
 @pytest.mark.parametrize("swallow", [False, True], ids=["plain", "first-cancel-dropped"])
 def test_cancel_stops_a_running_task_within_two_seconds_and_keeps_its_partial_result(
         factory, sqlite_settings, swallow: bool) -> None:
     """`swallow`: the task spins inside weakref callbacks, where CPython drops an exception (a
     garbage collection can run one at any bytecode of a search), so the first cancel is lost:
-    the task must still stop within seconds, not run on to its end (20 s)."""
+    the task must still stop within seconds, not run on to its end (20 s), and the dropped cancel
+    is no error report (a traceback in the worker's log)."""
     job = _start(factory, sqlite_settings, backend="worker", steps=400, tick=0.05, swallow=swallow)
     ref = next_queued(factory, backend="worker")
     assert ref is not None and ref.key == "a"
