@@ -37,8 +37,8 @@ def _drop_lost_cancels(report: Any) -> None:
     """`sys.unraisablehook` while a task is interruptible: a cancel that CPython dropped (it
     landed in a weakref callback or a `__del__`) is expected and delivered again by the watcher,
     so it is not reported as an error with a traceback in the worker's log; anything else is."""
-    if not isinstance(report.exc_value, JobCancelled) and _HOOK_SAVED is not None:
-        _HOOK_SAVED(report)
+    if not isinstance(report.exc_value, JobCancelled):
+        (_HOOK_SAVED or sys.__unraisablehook__)(report)
 
 
 @contextmanager
