@@ -57,12 +57,17 @@ class TrueModel:
 
 @dataclass
 class SimulatedParticipant:
-    """One participant: a true model, a noise level and an own seeded random stream."""
+    """One participant: a true model, a noise level and two own seeded random streams: `rng` for
+    the labels (and the pauses between them), `answer_rng` for the questionnaire. The server
+    deals each participant plans of its own choosing, so how many labels a participant draws
+    varies from run to run; with its own stream, what the participant answers does not vary
+    with it, and a pilot's human model is the same for the same seed."""
 
     number: int
     model: TrueModel
     noise: float
     rng: random.Random
+    answer_rng: random.Random
 
     def labels(self, problem: Problem, steps: Sequence[str]) -> list[int]:
         return [1 - v if self.rng.random() < self.noise else v for v in self.model.judge(problem, steps)]
@@ -71,9 +76,9 @@ class SimulatedParticipant:
         """The option this participant picks among `options` (values, in the page's order)."""
         implied = self.model.answers.get(question_id)
         if implied is None or implied not in options:
-            return self.rng.choice(list(options))
-        if len(options) > 1 and self.rng.random() < self.noise:
-            return self.rng.choice([o for o in options if o != implied])
+            return self.answer_rng.choice(list(options))
+        if len(options) > 1 and self.answer_rng.random() < self.noise:
+            return self.answer_rng.choice([o for o in options if o != implied])
         return implied
 
 
@@ -97,5 +102,5 @@ def population(models: Sequence[tuple[TrueModel, float]], count: int, *, noise: 
         holders += [model] * round(share * count)
     holders = [models[0][0]] * max(0, count - len(holders)) + holders[:count]
     random.Random(seed).shuffle(holders)
-    return [SimulatedParticipant(n, model, noise, random.Random(f"{seed}:{n}"))
+    return [SimulatedParticipant(n, model, noise, random.Random(f"{seed}:{n}"), random.Random(f"{seed}:{n}:answers"))
             for n, model in enumerate(holders, start=1)]

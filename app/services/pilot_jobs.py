@@ -6,7 +6,8 @@ Parameters: `study` (slug), `participants`, `test_participants`, `noise`, `seed`
 each). One task per pilot run, keyed `n{N}-s{seed}`, so a sweep's runs spread over the job
 workers (on PostgreSQL, as many as the lab runs). Each task unpacks the study version's own
 package (`StudyVersion.package_zip`) into a temporary folder and runs `app.pilot.run.run_pilot`
-there, one participant at a time (so a run is the same for the same seed); its result is the
+there, one participant at a time (a seed gives the same answers and human model; see the
+README for what varies); its result is the
 report's JSON and `report.html`, kept in the task row, so the report
 is served from the database whichever machine ran it. The job's result is the sweep's table
 and its power-curve figure (for a single run, the one row).

@@ -41,7 +41,8 @@ def export_of(out: Path) -> dict[str, bytes]:
 
 
 def test_a_pilot_of_the_car_study_recovers_the_model_and_its_numbers_come_from_the_export(tmp_path: Path) -> None:
-    # One participant at a time: the assignment order, and so the whole pilot, is the same every run.
+    # Seed 3's answers (the same every run: they do not depend on the plans the server deals)
+    # leave q7, which M_H* does not decide, at 10 against 10, below the study's 0.7 threshold.
     report = run_pilot(PilotConfig(study=CAR, participants=20, test_participants=10, noise=0.1, seed=3,
                                    out=tmp_path, concurrency=1, dwell=(0.0, 0.0)), search_seconds=20)
     assert (tmp_path / "report.html").stat().st_size > 5_000

@@ -63,3 +63,21 @@ def test_shares_and_seeds(car: Study) -> None:
         population([(main, 1.0), (other, 1.5)], 5, noise=0.1, seed=0)
     with pytest.raises(ValueError, match="probability"):
         population([(main, 1.0)], 5, noise=2.0, seed=0)
+
+
+def test_answers_do_not_depend_on_how_many_steps_the_server_dealt_first(car: Study) -> None:
+    """The server chooses each participant's plans, so the number of labels drawn before the
+    questionnaire differs between runs of a pilot; the answers (and so the human model the pilot
+    aggregates) must not."""
+    model = true_model(car)
+    plan = car.plans[0]
+    problem = next(p.problem for p in car.problems if p.name == plan.problem)
+
+    def answers(plans_labelled: int) -> list[str]:
+        people = population([(model, 1.0)], 20, noise=0.1, seed=3)
+        for who in people:
+            for _ in range(plans_labelled):
+                who.labels(problem, plan.steps)
+        return [who.answer(q.id, [o.value for o in q.options]) for who in people for q in car.questionnaire]
+
+    assert answers(0) == answers(1) == answers(5)
