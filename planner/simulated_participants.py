@@ -102,5 +102,6 @@ def population(models: Sequence[tuple[TrueModel, float]], count: int, *, noise: 
         holders += [model] * round(share * count)
     holders = [models[0][0]] * max(0, count - len(holders)) + holders[:count]
     random.Random(seed).shuffle(holders)
-    return [SimulatedParticipant(n, model, noise, random.Random(f"{seed}:{n}"), random.Random(f"{seed}:{n}:answers"))
+    return [SimulatedParticipant(n, model, noise, rng=random.Random(f"{seed}:{n}"),
+                                 answer_rng=random.Random(f"{seed}:{n}:answers"))
             for n, model in enumerate(holders, start=1)]

@@ -9,7 +9,6 @@ time (or out of another resource). Planner modules are imported inside the comma
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -31,6 +30,7 @@ from app.cli.errors import (
     reports_planner_errors,
 )
 from app.cli.options import JsonOption
+from app.unraisable import dropping_unraisable
 
 if TYPE_CHECKING:
     from planner.task import Task
@@ -89,19 +89,14 @@ def _backstop(seconds: float) -> Iterator[_Alarm]:
         alarm.fired = True
         raise _OutOfCommandTime
 
-    def unraisable(report: Any) -> None:
-        if not isinstance(report.exc_value, _OutOfCommandTime):
-            previous_hook(report)
-
-    previous, previous_hook = signal.signal(signal.SIGALRM, expire), sys.unraisablehook
-    sys.unraisablehook = unraisable
+    previous = signal.signal(signal.SIGALRM, expire)
     signal.setitimer(signal.ITIMER_REAL, seconds + _BACKSTOP_GRACE)
     try:
-        yield alarm
+        with dropping_unraisable(_OutOfCommandTime):
+            yield alarm
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
-        sys.unraisablehook = previous_hook
 
 
 def _backstop_fired(e: BaseException, alarm: _Alarm | None) -> bool:

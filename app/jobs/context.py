@@ -13,12 +13,13 @@ goes into its partial result.
 from __future__ import annotations
 
 import ctypes
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
+
+from app.unraisable import dropping_unraisable
 
 
 class JobCancelled(BaseException):  # noqa: N818 (like KeyboardInterrupt: nothing may swallow it)
@@ -27,38 +28,6 @@ class JobCancelled(BaseException):  # noqa: N818 (like KeyboardInterrupt: nothin
 
 
 ProgressCallback = Callable[[float, str], None]
-
-_HOOK_LOCK = threading.Lock()
-_HOOK_USERS = 0
-_HOOK_SAVED: Callable[[Any], None] | None = None
-
-
-def _drop_lost_cancels(report: Any) -> None:
-    """`sys.unraisablehook` while a task is interruptible: a cancel that CPython dropped (it
-    landed in a weakref callback or a `__del__`) is expected and delivered again by the watcher,
-    so it is not reported as an error with a traceback in the worker's log; anything else is."""
-    if not isinstance(report.exc_value, JobCancelled):
-        (_HOOK_SAVED or sys.__unraisablehook__)(report)
-
-
-@contextmanager
-def _lost_cancels_dropped() -> Iterator[None]:
-    """Install `_drop_lost_cancels` while any task of the process is interruptible; put back the
-    hook it found when the last one ends, unless someone replaced it meanwhile."""
-    global _HOOK_USERS, _HOOK_SAVED
-    with _HOOK_LOCK:
-        if _HOOK_USERS == 0:
-            _HOOK_SAVED, sys.unraisablehook = sys.unraisablehook, _drop_lost_cancels
-        _HOOK_USERS += 1
-    try:
-        yield
-    finally:
-        with _HOOK_LOCK:
-            _HOOK_USERS -= 1
-            if _HOOK_USERS == 0:
-                if sys.unraisablehook is _drop_lost_cancels and _HOOK_SAVED is not None:
-                    sys.unraisablehook = _HOOK_SAVED
-                _HOOK_SAVED = None
 
 
 class TaskContext:
@@ -118,7 +87,7 @@ class TaskContext:
             self._thread_id = threading.get_ident()
             self._interruptible += 1
         try:
-            with _lost_cancels_dropped():
+            with dropping_unraisable(JobCancelled):
                 yield
         except SystemError as error:
             # The cancel arrived inside a compiled (numba) kernel: CPython reports the pending
