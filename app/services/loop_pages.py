@@ -25,6 +25,7 @@ from app.services.model_versions import ModelVersionView, approve_model, approve
 from app.services.publish import test_phase_assignments
 from app.services.results import FIGURES as RESULT_FIGURES
 from app.services.results import ResultsReport, study_results
+from app.services.results import results_figure as draw_result_figure
 from app.services.study_package import latest_version
 from planner.generate import ProblemGeneration, ScoredPlan
 from planner.generation_defaults import DEFAULT_MARGIN, DEFAULT_TIME_LIMIT, DEFAULT_TOLERANCE
@@ -358,4 +359,4 @@ def results_page(session: Session, *, slug: str) -> ResultsPage:
 def results_figure(session: Session, *, slug: str, name: str) -> str:
     if name not in RESULT_FIGURES:
         raise NotFound(f"the results have no figure {name}")
-    return study_results(session, slug=slug, with_figures=(name,)).figures[name]
+    return draw_result_figure(session, slug=slug, name=name)

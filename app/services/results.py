@@ -45,11 +45,37 @@ class ResultsReport:
                 "labels": len(self.labels), **self.results.as_json()}
 
 
-def study_results(session: Session, *, slug: str, with_figures: bool | tuple[str, ...] = True) -> ResultsReport:
-    """The results of the latest publication; `with_figures` True draws every figure, a tuple of
-    file names only those (a page's one image), False none."""
+def study_results(session: Session, *, slug: str, with_figures: bool = True) -> ResultsReport:
+    """The results of the latest publication, with every figure or (`with_figures` False) none."""
+    outcomes, publication, labels = _outcomes(session, slug)
+    results = compare(outcomes)
+    figures = {name: _figure(session, name, outcomes, publication.job_id) for name in FIGURES} if with_figures else {}
+    return ResultsReport(slug, publication.id, publication.job_id, publication.model_version,
+                         publication.human_version, results, tuple(labels), figures)
+
+
+def results_figure(session: Session, *, slug: str, name: str) -> str:
+    """One figure of the results (a page's image): drawn from the per-problem outcomes only, since
+    the Wilcoxon test across problems (seconds: scipy's exact permutation test) is not in it."""
+    outcomes, publication, _ = _outcomes(session, slug)
+    return _figure(session, name, outcomes, publication.job_id)
+
+
+def _figure(session: Session, name: str, outcomes: list[ProblemOutcome], job_id: int) -> str:
     from app.services.generation import problem_results
 
+    rows = [o.as_json() for o in outcomes]
+    if name == "test_scores.svg":
+        return scores_figure(rows)
+    if name == "test_costs.svg":
+        return costs_figure(rows)
+    curves = {k: [list(p) for p in g.curve] for k, g in problem_results(session, job_id=job_id).items()}
+    return curve_figure(curves)
+
+
+def _outcomes(session: Session, slug: str) -> tuple[list[ProblemOutcome], Any, list[LabelRow]]:
+    """Per test problem, the published explicable and optimal plans with their scores; the
+    publication; the test-phase labels they come from."""
     stored = load_stored(session, slug)
     publication = latest_publication(session, study_id=stored.study_id, version_id=stored.version_id)
     keys = {key for roles in publication.plans.values() for key in roles.values()}
@@ -66,19 +92,7 @@ def study_results(session: Session, *, slug: str, with_figures: bool | tuple[str
         outcomes.append(ProblemOutcome(problem, *(PlanOutcome(roles[r], costs[roles[r]],
                                                               tuple(by_plan.get(roles[r], ())))
                                                   for r in ("explicable", "optimal"))))
-    results = compare(outcomes)
-    figures: dict[str, str] = {}
-    wanted = FIGURES if with_figures is True else (with_figures or ())
-    rows = results.as_json()["problems"]
-    if "test_scores.svg" in wanted:
-        figures["test_scores.svg"] = scores_figure(rows)
-    if "test_costs.svg" in wanted:
-        figures["test_costs.svg"] = costs_figure(rows)
-    if "search_curve.svg" in wanted:
-        curves = {k: [list(p) for p in g.curve] for k, g in problem_results(session, job_id=publication.job_id).items()}
-        figures["search_curve.svg"] = curve_figure(curves)
-    return ResultsReport(slug, publication.id, publication.job_id, publication.model_version,
-                         publication.human_version, results, tuple(labels), figures)
+    return outcomes, publication, list(labels)
 
 
 def _costs(package: Any, plans: list[Any]) -> dict[str, int]:
